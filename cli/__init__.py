@@ -1,0 +1,1 @@
+"""The sketchmotion command-line interface (installed as the ``sketchmotion_cli`` package)."""

@@ -1,0 +1,43 @@
+"""Typed errors. The library raises these; only the CLI turns them into a red line and an exit code.
+
+Exit codes used by the CLI: :class:`InputError` and subclasses -> 2 (bad input from the user),
+anything else derived from :class:`SketchMotionError` -> 1 (a failure while doing the work).
+"""
+
+from __future__ import annotations
+
+
+class SketchMotionError(Exception):
+    """Base class of every error sketchmotion raises on purpose."""
+
+
+class InputError(SketchMotionError):
+    """The user gave something we cannot use (file, option value, ...). CLI exit code 2."""
+
+
+class SVGError(InputError):
+    """An SVG file is missing, unreadable, malformed, hostile or has nothing drawable."""
+
+
+class AnimationFileError(InputError):
+    """An animation file (``.npz``) is missing or not one that :meth:`Animation.save` wrote."""
+
+
+class ConfigError(InputError):
+    """An option or configuration value is out of range or inconsistent."""
+
+
+class ModelNotFoundError(InputError):
+    """Model weights are not available locally (offline, not cached, or an incomplete folder)."""
+
+
+class MissingDependencyError(SketchMotionError):
+    """An optional dependency is not installed; the message names the extra to install."""
+
+
+class NonFiniteLossError(SketchMotionError):
+    """A loss became NaN or infinite during optimisation; the last good checkpoint is kept."""
+
+
+class WriterError(SketchMotionError):
+    """An output file could not be written."""

@@ -1,0 +1,45 @@
+"""Shared fixtures. Tests that read ../shared skip cleanly without it."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+SHARED = Path(os.environ.get("SKETCHMOTION_SHARED", ROOT.parent / "shared"))
+CORPUS = SHARED / "sketches" / "livesketch"
+
+torch.set_num_threads(2)
+
+
+def corpus_files() -> list[Path]:
+    return sorted(CORPUS.glob("*.svg")) if CORPUS.is_dir() else []
+
+
+def example_files() -> list[Path]:
+    return sorted(EXAMPLES.glob("*.svg"))
+
+
+@pytest.fixture
+def corpus() -> list[Path]:
+    files = corpus_files()
+    if not files:
+        pytest.skip("../shared/sketches not available")
+    return files
+
+
+@pytest.fixture
+def two_stroke_sketch():
+    from sketchmotion.svg.sketch import Sketch
+
+    return Sketch.from_strokes(
+        [
+            [[10, 10], [50, 10], [90, 50], [100, 100]],
+            [[20, 200], [60, 180], [100, 220], [140, 200], [180, 180], [220, 220], [20, 200]],
+        ],
+        closed=[False, True],
+    )
