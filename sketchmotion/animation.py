@@ -38,7 +38,7 @@ class Animation:
             raise ValueError("an animation needs at least one frame")
         if not torch.isfinite(points).all():
             raise ValueError("animation points contain NaN or infinite values")
-        if not fps > 0:
+        if not (fps > 0 and np.isfinite(fps)):
             raise ValueError(f"fps must be positive, got {fps}")
         self.sketch = sketch
         self.points = points.contiguous()

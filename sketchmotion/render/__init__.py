@@ -1,1 +1,27 @@
+"""Differentiable stroke rasterizer in pure PyTorch: what the optimiser renders every step.
 
+* :func:`rasterize` ``(points (F, P, 2), segments, widths, size) -> (F, size, size)`` coverage;
+* :func:`coverage_to_rgb` ``(F, H, W) -> (F, 3, H, W)`` black ink over white;
+* :class:`Rasterizer`, the ``nn.Module`` twin built from a :class:`~sketchmotion.svg.sketch.Sketch`;
+* :func:`rasterize_dense`, the unculled reference it is tested and benchmarked against.
+
+Exported images still go through the SVG renderer (:mod:`sketchmotion.svg.render`).
+"""
+
+from .module import Rasterizer, coverage_to_rgb
+from .polyline import Polyline, infer_segment_stroke, sample_polyline
+from .profile import stroke_coverage
+from .rasterizer import rasterize, rasterize_polyline
+from .reference import rasterize_dense
+
+__all__ = [
+    "Polyline",
+    "Rasterizer",
+    "coverage_to_rgb",
+    "infer_segment_stroke",
+    "rasterize",
+    "rasterize_dense",
+    "rasterize_polyline",
+    "sample_polyline",
+    "stroke_coverage",
+]

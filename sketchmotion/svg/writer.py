@@ -14,7 +14,10 @@ Coordinates = Literal["source", "canvas"]
 
 
 def _fmt(value: float) -> str:
-    text = f"{value:.4f}".rstrip("0").rstrip(".")
+    # 7 significant digits: exact at float32 precision whatever the file's units
+    text = f"{value:.7g}"
+    if "e" in text:
+        text = f"{value:.10f}".rstrip("0").rstrip(".")
     return "0" if text in ("-0", "") else text
 
 

@@ -1,1 +1,43 @@
+"""Output writers, chosen by the ``-o`` extension; several outputs are written in one call.
 
+=================  ==========================================================================
+``.svg``           animated SVG: one ``<path>`` per stroke, SMIL ``<animate attributeName="d">``,
+                   the input's own viewBox and coordinates and styles
+``.gif``           GIF looping forever, global palette without dithering, delays in centiseconds
+``.mp4``           H.264 yuv420p video at the exact frame rate (imageio-ffmpeg's ffmpeg)
+``.png``           filmstrip: up to ``filmstrip_frames`` evenly spaced frames side by side
+folder             ``frame_0000.svg`` + ``frame_0000.png`` per frame and ``frames.json``
+                   (a path ending in ``/``, an existing folder, or a name without suffix)
+=================  ==========================================================================
+
+Raster frames come from resvg applied to the per-frame SVG (:func:`render_frames`), so they look
+exactly like the SVG in a browser. Every output is written to a temporary name and renamed.
+New formats are new modules registered in :mod:`sketchmotion.writers.registry`.
+"""
+
+from .frames import FrameCache, frame_svg, render_frames
+from .options import ExportOptions, playback_order
+from .registry import (
+    BUILTIN_WRITERS,
+    WriterSpec,
+    check_outputs,
+    register_writer,
+    supported_extensions,
+    write_outputs,
+    writer_for,
+)
+
+__all__ = [
+    "BUILTIN_WRITERS",
+    "ExportOptions",
+    "FrameCache",
+    "WriterSpec",
+    "check_outputs",
+    "frame_svg",
+    "playback_order",
+    "register_writer",
+    "render_frames",
+    "supported_extensions",
+    "write_outputs",
+    "writer_for",
+]

@@ -1,0 +1,91 @@
+"""``sketchmotion export``: write a saved animation as animated SVG, GIF, MP4, filmstrip or frames."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.table import Table
+
+from sketchmotion.animation import Animation
+from sketchmotion.errors import AnimationFileError, ConfigError
+from sketchmotion.writers import playback_order, supported_extensions, write_outputs, writer_for
+
+from .common import console, fail, guarded
+
+_OUTPUT_HELP = (
+    f"Output path; its extension picks the format ({', '.join(supported_extensions())}; .svg is animated, "
+    ".png a filmstrip), or a folder ending in '/' for one SVG and PNG per frame. Repeat for several."
+)
+
+
+def _size_text(path: Path) -> str:
+    if path.is_dir():
+        files = [entry for entry in path.iterdir() if entry.is_file()]
+        return f"{len(files)} files, {_human(sum(entry.stat().st_size for entry in files))}"
+    return _human(path.stat().st_size)
+
+
+def _human(num_bytes: int) -> str:
+    if num_bytes < 1024:
+        return f"{num_bytes} B"
+    if num_bytes < 1024**2:
+        return f"{num_bytes / 1024:.1f} KB"
+    return f"{num_bytes / 1024**2:.1f} MB"
+
+
+def _animation_file(path: Path) -> Path:
+    """The animation file itself, or the ``animation.npz`` of a run folder."""
+    if not path.is_dir():
+        return path
+    from sketchmotion.pipeline import ANIMATION_NAME
+
+    if not (path / ANIMATION_NAME).is_file():
+        raise AnimationFileError(f"{path} is a folder without {ANIMATION_NAME} (not a run folder)")
+    return path / ANIMATION_NAME
+
+
+@guarded
+def export(
+    animation_path: Annotated[Path, typer.Argument(metavar="ANIMATION", help="Animation file (.npz) saved by `sketchmotion animate`, or its run folder.")],
+    outputs: Annotated[Optional[list[str]], typer.Option("--output", "-o", metavar="PATH", help=_OUTPUT_HELP, show_default=False)] = None,
+    size: Annotated[int, typer.Option("--size", metavar="PX", help="Width in px of raster outputs (height follows the drawing's aspect).")] = 512,
+    fps: Annotated[Optional[float], typer.Option("--fps", metavar="FPS", help="Play at this frame rate instead of the one saved in the animation.", show_default=False)] = None,
+    pingpong: Annotated[bool, typer.Option("--pingpong", help="Play forward then backward (2F-2 frames per cycle) instead of looping.")] = False,
+    filmstrip_frames: Annotated[int, typer.Option("--filmstrip-frames", metavar="N", help="Frames in a .png filmstrip (evenly spaced, at most all).")] = 8,
+    background: Annotated[str, typer.Option("--background", metavar="COLOUR", help="Colour raster frames are drawn on (SVG outputs stay transparent).")] = "white",
+    smooth_svg: Annotated[bool, typer.Option("--smooth-svg", help="Let browsers morph between frames of the animated SVG instead of holding each.")] = False,
+) -> None:
+    """Write a saved animation to one or more outputs (e.g. -o out.gif -o out.mp4 -o out.svg -o frames/)."""
+    if not outputs:
+        raise fail(f"no output given: add -o with one of {', '.join(supported_extensions())} or a folder/ for frames")
+    animation = Animation.load(_animation_file(animation_path))
+    if fps is not None:
+        if not (fps > 0 and math.isfinite(fps)):
+            raise ConfigError(f"--fps must be a positive number, got {fps:g}")
+        animation = Animation(animation.sketch, animation.points, fps, animation.metadata)
+    playback = "pingpong" if pingpong else "loop"
+    written = write_outputs(
+        animation,
+        outputs,
+        size=size,
+        playback=playback,
+        background=background,
+        filmstrip_frames=filmstrip_frames,
+        svg_interpolation="linear" if smooth_svg else "discrete",
+    )
+    cycle = len(playback_order(animation.num_frames, playback))
+    table = Table(title=f"{animation.num_frames} frames at {animation.fps:g} fps, {playback} ({cycle / animation.fps:.2f} s per cycle)")
+    table.add_column("output", overflow="fold")
+    table.add_column("format")
+    table.add_column("size", justify="right")
+    for path in written:
+        table.add_row(str(path), writer_for(path).description, _size_text(path))
+    console.print(table)
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``export`` command to the application."""
+    app.command("export")(export)

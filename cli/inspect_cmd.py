@@ -1,0 +1,112 @@
+"""``sketchmotion inspect``: what the tool sees in a sketch (strokes, control points, mesh, mapping)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Any, Optional
+
+import typer
+from rich.markup import escape
+from rich.table import Table
+
+from sketchmotion.errors import InputError
+
+from .common import console, err_console, guarded
+
+MAX_STROKE_ROWS = 40
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``inspect`` command to the application."""
+    app.command("inspect", help="Show the strokes, control points, Delaunay mesh and canvas mapping of an SVG sketch.")(inspect)
+
+
+@guarded
+def inspect(
+    target: Annotated[Path, typer.Argument(help="The SVG sketch to inspect.", show_default=False)],
+    output: Annotated[
+        Optional[Path],
+        typer.Option("--output", "-o", help="Also write a picture of the strokes, control points and mesh (.png or .svg)."),
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the facts as JSON on stdout instead of tables.")] = False,
+    canvas: Annotated[int, typer.Option("--canvas", min=8, max=16384, help="Side of the square canvas the sketch is fitted into, px.")] = 256,
+    max_segment_length: Annotated[
+        Optional[float],
+        typer.Option("--max-segment-length", min=0.01, help="Split cubic segments longer than this (canvas px) to add control points."),
+    ] = None,
+    size: Annotated[
+        Optional[int], typer.Option("--size", min=16, max=8192, help="Width of the PNG picture in px (default: twice the canvas, at least 512).")
+    ] = None,
+) -> None:
+    """Show the strokes, control points, Delaunay mesh and canvas mapping of an SVG sketch."""
+    if target.is_dir():
+        raise InputError(f"{target} is a folder; inspect takes an SVG file")
+    _inspect_svg(target, output, as_json, canvas, max_segment_length, size)
+
+
+def _inspect_svg(
+    path: Path, output: Path | None, as_json: bool, canvas: int, max_segment_length: float | None, size: int | None
+) -> None:
+    from sketchmotion.geometry.mesh import delaunay_triangles
+    from sketchmotion.svg.mesh_picture import PICTURE_FORMATS, write_mesh_picture
+    from sketchmotion.svg.reader import load_sketch
+    from sketchmotion.svg.summary import sketch_summary
+
+    if output is not None and output.suffix.lower() not in PICTURE_FORMATS:
+        raise InputError(f"the picture must be .png or .svg, got {output.name!r}")
+    sketch = load_sketch(path, canvas_size=canvas, max_segment_length=max_segment_length)
+    triangles = delaunay_triangles(sketch.points)
+    summary = sketch_summary(sketch, triangles)
+    if output is not None:
+        write_mesh_picture(sketch, output, size=size, triangles=triangles)
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2))
+        if output is not None:
+            err_console.print(f"wrote {escape(str(output))}", highlight=False)
+        return
+    _print_tables(summary)
+    if output is not None:
+        console.print(f"wrote [bold]{escape(str(output))}[/]", highlight=False)
+
+
+def _print_tables(summary: dict[str, Any]) -> None:
+    mapping = summary["mapping"]
+    overview = Table(title=f"sketch {escape(str(summary['source']))}", show_header=False, title_justify="left")
+    overview.add_column("fact", style="bold")
+    overview.add_column("value")
+    overview.add_row("strokes", f"{summary['strokes']} ({summary['closed_strokes']} closed)")
+    overview.add_row("segments", f"{summary['segments']} cubic")
+    overview.add_row("control points", f"{summary['control_points']} ({summary['anchors']} anchors, {summary['handles']} handles)")
+    overview.add_row("triangles", f"{summary['triangles']} (Delaunay of the control points)")
+    overview.add_row("canvas", f"{summary['canvas_size']} x {summary['canvas_size']} px")
+    vb = " ".join(f"{v:g}" for v in mapping["view_box"])
+    size = f", width {mapping['width']}, height {mapping['height']}" if mapping["width"] or mapping["height"] else ""
+    overview.add_row("source", f"viewBox {vb}{escape(size)}")
+    overview.add_row(
+        "mapping",
+        f"canvas = source x {mapping['scale']:.6g} + ({mapping['offset'][0]:.6g}, {mapping['offset'][1]:.6g})",
+    )
+    overview.add_row("total length", f"{summary['total_length']:.1f} px")
+    console.print(overview)
+
+    strokes = Table(title="strokes (lengths and widths in canvas px)", title_justify="left")
+    columns = (("#", "right"), ("element", "left"), ("segs", "right"), ("pts", "right"), ("closed", "center"),
+               ("length", "right"), ("width", "right"), ("colour", "left"), ("alpha", "right"))
+    for name, justify in columns:
+        strokes.add_column(name, justify=justify)  # type: ignore[arg-type]
+    details = summary["stroke_details"]
+    for row in details[:MAX_STROKE_ROWS]:
+        element = row["element"] + (f" [{row['subpath']}]" if row["subpath"] else "")
+        strokes.add_row(
+            str(row["index"]), escape(element), str(row["segments"]), str(row["control_points"]), "yes" if row["closed"] else "",
+            f"{row['length']:.1f}", f"{row['width']:.2f}", row["color"], f"{row['opacity']:.2f}",
+        )
+    if len(details) > MAX_STROKE_ROWS:
+        strokes.caption = f"… and {len(details) - MAX_STROKE_ROWS} more strokes (use --json for all)"
+    console.print(strokes)
+    if summary["warnings"]:
+        for warning in summary["warnings"]:
+            console.print(f"[yellow]warning:[/] {escape(warning)}", highlight=False, soft_wrap=True)
+    else:
+        console.print("no warnings", style="green")

@@ -1,0 +1,66 @@
+"""``sketchmotion normalize``: write what the tool sees, every stroke as ``M … C … [Z]``, no transforms."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.markup import escape
+
+from sketchmotion.errors import InputError
+
+from .common import console, err_console, guarded
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``normalize`` command to the application."""
+    app.command("normalize", help="Rewrite an SVG sketch as plain cubic Bézier strokes with resolved styles.")(normalize)
+
+
+@guarded
+def normalize(
+    source: Annotated[Path, typer.Argument(help="The SVG sketch to normalize.", show_default=False)],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Where to write the normalized SVG.", show_default=False)],
+    canvas: Annotated[
+        Optional[int],
+        typer.Option(
+            "--canvas",
+            min=8,
+            max=16384,
+            help="Write the drawing fitted into an N x N px canvas instead of keeping the input's viewBox and coordinates.",
+        ),
+    ] = None,
+    max_segment_length: Annotated[
+        Optional[float],
+        typer.Option(
+            "--max-segment-length",
+            min=0.01,
+            help="Split cubic segments longer than this (px of the canvas, 256 unless --canvas) to add control points.",
+        ),
+    ] = None,
+) -> None:
+    """Rewrite an SVG sketch as plain cubic Bézier strokes (``M … C … [Z]``), resolved styles, no transforms.
+
+    By default the result keeps the input's viewBox and coordinates, so it renders like the input
+    (fills, text and other things the tool does not draw aside: they are listed as warnings).
+    """
+    from sketchmotion.io import atomic_write_text
+    from sketchmotion.svg.reader import load_sketch
+    from sketchmotion.svg.writer import sketch_to_svg
+
+    if output.suffix.lower() != ".svg":
+        raise InputError(f"the output must be an .svg file, got {output.name!r}")
+    if output.is_dir():
+        raise InputError(f"{output} is a folder; give a file name ending in .svg")
+    sketch = load_sketch(source, canvas_size=canvas or 256, max_segment_length=max_segment_length)
+    coordinates = "canvas" if canvas else "source"
+    atomic_write_text(output, sketch_to_svg(sketch, coordinates=coordinates))
+    for warning in sketch.warnings:
+        err_console.print(f"[yellow]warning:[/] {escape(warning)}", highlight=False, soft_wrap=True)
+    where = f"{sketch.canvas_size} px canvas" if canvas else "source coordinates"
+    console.print(
+        f"wrote [bold]{escape(str(output))}[/]: {sketch.num_strokes} strokes, {sketch.num_segments} segments, "
+        f"{sketch.num_points} control points ({where})",
+        highlight=False,
+    )

@@ -1,0 +1,136 @@
+"""The paper's shape-preserving ARAP loss ``L_ARAP = Σ_e α_e ‖e′ − R e‖²`` on a fixed Delaunay mesh.
+
+The mesh is the Delaunay triangulation of the rest control points (``sketch.points``,
+:func:`sketchmotion.geometry.mesh.delaunay_triangles`, the same mesh ``inspect`` draws); its
+topology is fixed for all frames. Per frame and triangle the best rotation ``R`` (or rotation and
+uniform scale, ``similarity``) between the rest edges ``e`` and the deformed edges ``e′`` is found
+in closed form (:mod:`sketchmotion.geometry.procrustes`) and the residual summed over the
+triangle's three edges, then over all triangles (an interior edge counts once per triangle).
+
+Edge weights: ``α_e = |e| / mean(|e|)`` — proportional to the rest edge length (the paper),
+normalised to mean 1 over all (triangle, edge) pairs so that α is dimensionless and the energy is in
+px² (canvas px; :class:`ARAPLoss` rescales it to px² of the 256-px reference canvas).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from ..errors import InputError
+from ..geometry.mesh import delaunay_triangles
+from ..geometry.procrustes import procrustes_rotation, procrustes_similarity
+from ..svg.sketch import Sketch
+from .config import LossConfig
+
+
+def triangle_edge_vectors(points: torch.Tensor, triangles: torch.Tensor) -> torch.Tensor:
+    """The three edges ``b − a, c − b, a − c`` of every triangle.
+
+    ``points: (..., P, 2)``, ``triangles: (T, 3)`` long -> ``(..., T, 3, 2)`` (units of ``points``).
+    """
+    corners = points[..., triangles.to(points.device), :]  # (..., T, 3, 2)
+    return corners[..., [1, 2, 0], :] - corners
+
+
+def edge_weights(rest_edges: torch.Tensor) -> torch.Tensor:
+    """α proportional to rest edge length, mean 1. ``rest_edges: (T, 3, 2)`` -> ``(T, 3)`` dimensionless."""
+    lengths = torch.linalg.vector_norm(rest_edges, dim=-1)
+    if lengths.numel() == 0:
+        return lengths
+    return lengths / lengths.mean().clamp_min(1e-12)
+
+
+def arap_energy_edges(
+    deformed_edges: torch.Tensor, rest_edges: torch.Tensor, weights: torch.Tensor, variant: str = "rigid"
+) -> torch.Tensor:
+    """Per-triangle ARAP energy from edge vectors.
+
+    Args:
+        deformed_edges: ``(..., T, 3, 2)`` px.
+        rest_edges: ``(T, 3, 2)`` px.
+        weights: ``(T, 3)`` α per edge.
+        variant: ``"rigid"`` (rotation) or ``"similarity"`` (rotation + uniform scale).
+
+    Returns:
+        ``(..., T)`` energies ``Σ_edges α ‖e′ − R e‖²`` in px² (× α units).
+    """
+    rest = rest_edges.to(deformed_edges).expand_as(deformed_edges)
+    w = weights.to(deformed_edges).expand(deformed_edges.shape[:-1])
+    if variant == "rigid":
+        rotation = procrustes_rotation(rest, deformed_edges, w)
+        fitted = rest @ rotation.transpose(-1, -2)
+    elif variant == "similarity":
+        rotation, scale = procrustes_similarity(rest, deformed_edges, w)
+        fitted = (rest @ rotation.transpose(-1, -2)) * scale[..., None, None]
+    else:
+        raise InputError(f"ARAP variant must be 'rigid' or 'similarity', got {variant!r}")
+    residual = deformed_edges - fitted
+    return (w * (residual * residual).sum(-1)).sum(-1)
+
+
+def arap_energy(
+    points: torch.Tensor,
+    sketch: Sketch,
+    variant: str = "rigid",
+    triangles: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """ARAP energy of every frame against the rest pose ``sketch.points``.
+
+    Args:
+        points: ``(F, P, 2)`` canvas px (any leading axes, or ``(P, 2)``).
+        sketch: rest pose and point count.
+        variant: ``"rigid"`` (the paper) or ``"similarity"``.
+        triangles: ``(T, 3)`` mesh; default the Delaunay mesh of ``sketch.points``.
+
+    Returns:
+        ``(F,)`` energies in canvas px² (leading axes as ``points``); zeros when the rest points
+        cannot be triangulated (fewer than 3, or collinear). Differentiable w.r.t. ``points``.
+    """
+    if points.ndim < 2 or points.shape[-2:] != (sketch.num_points, 2):
+        raise InputError(f"points must be (..., {sketch.num_points}, 2) for this sketch, got {tuple(points.shape)}")
+    if triangles is None:
+        triangles = delaunay_triangles(sketch.points)
+    rest_edges = triangle_edge_vectors(sketch.points.to(points), triangles)
+    weights = edge_weights(rest_edges)
+    per_triangle = arap_energy_edges(triangle_edge_vectors(points, triangles), rest_edges, weights, variant)
+    return per_triangle.sum(-1)
+
+
+class ARAPLoss(nn.Module):
+    """``L_ARAP`` of one sketch as a module: ``loss(points (F, P, 2), affine=None) -> {"arap": ()}``.
+
+    ``"arap"`` = λ_arap · (Σ_f or mean_f) E_f · (256 / canvas_size)², with E_f the paper's
+    ``Σ_e α_e ‖e′ − R e‖²`` summed over all triangles' edges (see :func:`arap_energy`). The
+    reduction over frames is ``config.arap_reduction`` (default ``sum``). ``affine`` is accepted
+    for a uniform regulariser interface and unused. The mesh is built once, here.
+    """
+
+    def __init__(self, sketch: Sketch, config: LossConfig | None = None) -> None:
+        super().__init__()
+        self.sketch = sketch
+        self.config = config or LossConfig()
+        self.unit = self.config.reference_canvas / sketch.canvas_size
+        triangles = delaunay_triangles(sketch.points, drop_long_edges=self.config.arap_drop_long_edges)
+        rest_edges = triangle_edge_vectors(sketch.points, triangles)
+        self.register_buffer("triangles", triangles, persistent=False)
+        self.register_buffer("rest_edges", rest_edges, persistent=False)
+        self.register_buffer("weights", edge_weights(rest_edges), persistent=False)
+
+    @property
+    def num_triangles(self) -> int:
+        """``T``, triangles of the fixed mesh."""
+        return int(self.triangles.shape[0])
+
+    def energy(self, points: torch.Tensor) -> torch.Tensor:
+        """``points: (F, P, 2)`` canvas px -> ``(F,)`` energies in canvas px²."""
+        if points.ndim < 2 or points.shape[-2:] != (self.sketch.num_points, 2):
+            raise InputError(f"points must be (..., {self.sketch.num_points}, 2) for this sketch, got {tuple(points.shape)}")
+        deformed = triangle_edge_vectors(points, self.triangles)
+        return arap_energy_edges(deformed, self.rest_edges, self.weights, self.config.arap_variant).sum(-1)
+
+    def forward(self, points: torch.Tensor, affine: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """``points: (F, P, 2)`` canvas px -> ``{"arap": scalar}`` (already × λ_arap)."""
+        energy = self.energy(points)
+        total = energy.sum() if self.config.arap_reduction == "sum" else energy.mean()
+        return {"arap": self.config.lambda_arap * self.unit**2 * total}

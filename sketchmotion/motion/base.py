@@ -1,0 +1,115 @@
+"""The motion-model interface: a module whose ``forward()`` returns every frame's control points."""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass
+from typing import Iterator
+
+import torch
+from torch import nn
+
+from ..conventions import REFERENCE_CANVAS
+from ..geometry.affine import apply_affine
+from ..svg.sketch import Sketch
+from .config import MotionConfig
+
+
+@dataclass
+class MotionOutput:
+    """What a motion model produces (all differentiable w.r.t. the model's parameters).
+
+    Attributes:
+        points: ``(F, P, 2)`` canvas px, ``global_points + local_offsets``.
+        local_offsets: ``(F, P, 2)`` canvas px, the local path's per-point per-frame offsets.
+        global_points: ``(F, P, 2)`` canvas px, the rest pose moved by the frame's affine only.
+        affine: ``(F, 2, 3)`` ``[M | t]`` about the sketch's centre of mass ``c = sketch.points.mean(0)``:
+            ``global_points[f] = c + (rest − c) @ M_fᵀ + t_f`` (``M`` dimensionless, ``t`` canvas px);
+            see :func:`sketchmotion.geometry.affine.apply_affine`.
+    """
+
+    points: torch.Tensor
+    local_offsets: torch.Tensor
+    global_points: torch.Tensor
+    affine: torch.Tensor
+
+
+@contextlib.contextmanager
+def seeded(seed: int) -> Iterator[None]:
+    """Run a block with the CPU RNG seeded, restoring the caller's RNG state afterwards."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        yield
+
+
+class MotionModel(nn.Module):
+    """Base of the motion networks: rest pose, centre, units, parameter groups.
+
+    Subclasses build ``self.local_modules`` and ``self.global_modules`` (``nn.ModuleList``; the
+    shared backbone is part of the local group, as the global path's parameters are only the
+    global heads) and implement :meth:`forward`.
+
+    Device and dtype: parameters and buffers are float32 on the CPU after construction;
+    ``model.to(device, dtype)`` moves everything (outputs follow). Units: networks work in px of
+    the 256-px reference canvas; ``self.unit = canvas_size / 256`` converts their offsets to canvas px.
+    """
+
+    kind: str = ""
+
+    def __init__(self, sketch: Sketch, num_frames: int, config: MotionConfig) -> None:
+        super().__init__()
+        self.sketch = sketch
+        self.num_frames = int(num_frames)
+        self.num_points = sketch.num_points
+        self.config = config
+        self.unit = sketch.canvas_size / REFERENCE_CANVAS
+        rest = sketch.points.clone()
+        self.register_buffer("rest", rest, persistent=False)
+        self.register_buffer("centre", rest.mean(0), persistent=False)
+        self.local_modules = nn.ModuleList()
+        self.global_modules = nn.ModuleList()
+
+    def forward(self) -> MotionOutput:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _output(self, local_ref: torch.Tensor, affine: torch.Tensor) -> MotionOutput:
+        """Assemble the output from local offsets in reference px ``(F, P, 2)`` and ``affine (F, 2, 3)`` in canvas px."""
+        global_points = apply_affine(self.rest, affine, self.centre)
+        local_offsets = local_ref * self.unit
+        return MotionOutput(global_points + local_offsets, local_offsets, global_points, affine)
+
+    def centred_input(self) -> torch.Tensor:
+        """``(P, 2)`` network input: rest points minus the centre, in 256-px units (or / canvas, see config)."""
+        rel = (self.rest - self.centre) / self.unit
+        if self.config.input_normalisation == "canvas":
+            rel = rel / REFERENCE_CANVAS
+        return rel
+
+    # ------------------------------------------------------------------ parameters
+    def local_parameters(self) -> list[nn.Parameter]:
+        """Parameters of the local path and the shared backbone (disjoint from :meth:`global_parameters`)."""
+        return list(self.local_modules.parameters())
+
+    def global_parameters(self) -> list[nn.Parameter]:
+        """Parameters of the global path (the per-frame affine heads) only."""
+        return list(self.global_modules.parameters())
+
+    def parameter_groups(self, lr_local: float, lr_global: float) -> list[dict]:
+        """Optimiser groups ``[{"name": "local", ...}, {"name": "global", ...}]`` with their learning rates.
+
+        Pass both to ONE optimiser (``zero_grad`` then clears both paths), or build one optimiser
+        per path with :class:`~sketchmotion.motion.PathOptimizers` — whichever is used, both paths'
+        gradients must be zeroed before every backward pass (LiveSketch never zeroes its global one).
+        """
+        return [
+            {"params": self.local_parameters(), "lr": lr_local, "name": "local"},
+            {"params": self.global_parameters(), "lr": lr_global, "name": "global"},
+        ]
+
+    @property
+    def num_parameters(self) -> int:
+        """Trainable parameter count (local + global)."""
+        return sum(p.numel() for p in self.parameters() if p.requires_grad)
+
+    def extra_repr(self) -> str:
+        return f"kind={self.kind}, frames={self.num_frames}, points={self.num_points}, parameters={self.num_parameters:,}"

@@ -1,0 +1,275 @@
+"""The optimisation loop: one short function that reads top to bottom.
+
+schedule -> render -> losses (a dict of named terms) -> backward -> clip -> step -> zero grad ->
+log -> checkpoint. Progress leaves through a callback, so the library never imports rich.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable, Protocol
+
+import torch
+
+from ..conventions import REFERENCE_CANVAS
+from ..errors import NonFiniteLossError
+from ..io import atomic_path
+from ..render import coverage_to_rgb, rasterize
+from ..svg.sketch import Sketch
+from .config import OptimConfig
+from .refine import RefinementMLP
+from .schedule import livesketch_lr_factor
+
+CHECKPOINT_NAME = "checkpoint.pt"
+
+
+class Guidance(Protocol):
+    """Anything that scores rendered frames: SDS through a text-to-video model, a target video, ..."""
+
+    def __call__(self, frames: torch.Tensor, step: int, *, guidance_scale: float | None = None, generator: torch.Generator | None = None): ...
+
+
+Regularizer = Callable[..., dict]
+"""``(points (F, P, 2) canvas px, affine (F, 2, 3) | None) -> {name: weighted scalar}``."""
+
+
+@dataclass
+class StepInfo:
+    """What the callback receives after every step."""
+
+    step: int
+    """Steps completed so far (1-based after the first step)."""
+    total: int
+    terms: dict[str, float]
+    lr_local: float
+    lr_global: float
+    seconds: float
+    """Wall time of this step."""
+
+
+@dataclass
+class OptimResult:
+    """``points``: final ``(F, P, 2)`` canvas px; ``history``: one dict of terms per step."""
+
+    points: torch.Tensor
+    history: list[dict[str, float]] = field(default_factory=list)
+    step: int = 0
+    interrupted: bool = False
+
+
+class _InterruptFlag:
+    """Ctrl-C finishes the current step, then the loop checkpoints and stops. A second Ctrl-C aborts."""
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    @contextlib.contextmanager
+    def installed(self):
+        if threading.current_thread() is not threading.main_thread():
+            yield self
+            return
+        previous = signal.getsignal(signal.SIGINT)
+
+        def handler(signum, frame):
+            if self.requested:
+                raise KeyboardInterrupt
+            self.requested = True
+
+        signal.signal(signal.SIGINT, handler)
+        try:
+            yield self
+        finally:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _set_lr(optimizer: torch.optim.Optimizer, lr: float) -> None:
+    for group in optimizer.param_groups:
+        group["lr"] = lr
+
+
+def _check_finite(terms: dict[str, torch.Tensor], step: int, run_dir: Path | None) -> None:
+    for name, value in terms.items():
+        if not torch.isfinite(value).all():
+            kept = f"; the last good checkpoint is kept in {run_dir}" if run_dir else ""
+            raise NonFiniteLossError(f"loss term '{name}' became {float(value)} at step {step}{kept}")
+
+
+def _merge(regularizers: Iterable[Regularizer], points: torch.Tensor, affine: torch.Tensor | None) -> dict[str, torch.Tensor]:
+    terms: dict[str, torch.Tensor] = {}
+    for reg in regularizers:
+        terms.update(reg(points, affine))
+    return terms
+
+
+def optimise(
+    sketch: Sketch,
+    model: torch.nn.Module,
+    guidance: Guidance,
+    regularizers: list[Regularizer],
+    config: OptimConfig,
+    *,
+    run_dir: Path | None = None,
+    resume: bool = False,
+    callback: Callable[[StepInfo], None] | None = None,
+    config_dict: dict | None = None,
+) -> OptimResult:
+    """Optimise ``model`` (a motion network) so its rendered frames satisfy ``guidance``.
+
+    Args:
+        sketch: rest pose; its ``canvas_size`` is the unit of the model's points.
+        model: a :class:`~sketchmotion.motion.MotionModel` already on its device and dtype.
+        guidance: scores frames ``(F, 3, H, W)`` in [0, 1]; returns ``.loss`` and ``.terms``.
+        regularizers: LA / ARAP callables (empty for the ``livesketch`` preset).
+        config: the optimisation settings.
+        run_dir: where ``checkpoint.pt`` goes (every ``checkpoint_every`` steps and at the end).
+        resume: continue from ``run_dir/checkpoint.pt`` bit-for-bit.
+        callback: called with a :class:`StepInfo` after every step.
+        config_dict: the resolved run config, stored inside checkpoints.
+    """
+    device = next(model.parameters()).device
+    dtype = next(model.parameters()).dtype
+    segments = sketch.segments.to(device)
+    widths = sketch.segment_widths.to(device, dtype)
+    unit = REFERENCE_CANVAS / sketch.canvas_size
+    schedule_paper = config.regularizer_schedule == "paper" and bool(regularizers)
+
+    # ---- optimisers (both paths, each zeroed every pass), refinement MLP, random generator
+    betas, eps = tuple(config.adam_betas), config.adam_eps
+    opt_local = torch.optim.Adam(list(model.local_parameters()), lr=config.lr_local, betas=betas, eps=eps)
+    opt_global = torch.optim.Adam(list(model.global_parameters()), lr=config.lr_global, betas=betas, eps=eps)
+    refiner = opt_refine = None
+    if schedule_paper:
+        refiner = RefinementMLP(config.num_frames, sketch.canvas_size).to(device, dtype)
+        opt_refine = torch.optim.Adam(refiner.parameters(), lr=config.refine_lr)
+    generator = torch.Generator().manual_seed(config.seed)
+    history: list[dict[str, float]] = []
+    start_step = 0
+
+    checkpoint_path = Path(run_dir) / CHECKPOINT_NAME if run_dir is not None else None
+    if resume and checkpoint_path is not None and checkpoint_path.exists():
+        state = torch.load(checkpoint_path, map_location=device, weights_only=False)
+        model.load_state_dict(state["model"])
+        opt_local.load_state_dict(state["opt_local"])
+        opt_global.load_state_dict(state["opt_global"])
+        if refiner is not None and state.get("refiner") is not None:
+            refiner.load_state_dict(state["refiner"])
+            opt_refine.load_state_dict(state["opt_refine"])
+        generator.set_state(state["generator"])
+        torch.set_rng_state(state["torch_rng"])
+        history = list(state["history"])
+        start_step = int(state["step"])
+
+    def save_checkpoint(step: int) -> None:
+        if checkpoint_path is None:
+            return
+        state = {
+            "step": step,
+            "model": model.state_dict(),
+            "opt_local": opt_local.state_dict(),
+            "opt_global": opt_global.state_dict(),
+            "refiner": refiner.state_dict() if refiner is not None else None,
+            "opt_refine": opt_refine.state_dict() if opt_refine is not None else None,
+            "generator": generator.get_state(),
+            "torch_rng": torch.get_rng_state(),
+            "history": history,
+            "config": config_dict,
+        }
+        with atomic_path(checkpoint_path) as tmp:
+            torch.save(state, tmp)
+
+    def zero_all() -> None:
+        opt_local.zero_grad(set_to_none=True)
+        opt_global.zero_grad(set_to_none=True)
+
+    def render(points: torch.Tensor, edge: float) -> torch.Tensor:
+        coverage = rasterize(points, segments, widths, config.render_size, canvas_size=sketch.canvas_size, edge=edge)
+        return coverage_to_rgb(coverage)
+
+    def clip(params) -> None:
+        if config.grad_clip is not None:
+            torch.nn.utils.clip_grad_norm_(list(params), config.grad_clip)
+
+    passes = (
+        [("local", config.guidance_scale_local, opt_local), ("global", config.guidance_scale_global, opt_global)]
+        if config.passes == "two"
+        else [("both", config.guidance_scale_local, None)]
+    )
+
+    interrupt = _InterruptFlag()
+    step = start_step
+    with interrupt.installed():
+        while step < config.steps and not interrupt.requested:
+            started = time.perf_counter()
+            # ---- schedule
+            factor = 1.0 if config.constant_lr else livesketch_lr_factor(
+                step, config.steps, config.lr_init, config.lr_final, config.lr_delay_mult, config.lr_delay_steps
+            )
+            _set_lr(opt_local, config.lr_local * factor)
+            _set_lr(opt_global, config.lr_global * factor)
+            progress = step / max(config.steps - 1, 1)
+            edge = config.edge_start + (config.edge_end - config.edge_start) * progress
+            logged: dict[str, float] = {}
+
+            for pass_name, guidance_scale, optimizer in passes:
+                zero_all()
+                # ---- render and losses
+                out = model()
+                frames = render(out.points, edge)
+                guided = guidance(frames, step, guidance_scale=guidance_scale, generator=generator)
+                terms = {"guidance": guided.loss}
+                if regularizers and not schedule_paper:
+                    terms.update(_merge(regularizers, out.points, out.affine))
+                _check_finite(terms, step, run_dir)
+                # ---- backward, clip, step
+                sum(terms.values()).backward()
+                if optimizer is None:
+                    clip(model.parameters())
+                    opt_local.step()
+                    opt_global.step()
+                else:
+                    clip(p for group in optimizer.param_groups for p in group["params"])
+                    optimizer.step()
+                suffix = "" if pass_name in ("local", "both") else "_global"
+                for name, value in terms.items():
+                    if name != "guidance":
+                        logged[f"{name}{suffix}"] = float(value.detach())
+                for name, value in guided.terms.items():
+                    logged[f"{name}{suffix}"] = float(value)
+            zero_all()
+
+            # ---- the paper's second stage: refine the guided points on LA + ARAP + fidelity
+            if schedule_paper:
+                with torch.no_grad():
+                    guided_out = model()
+                for _ in range(config.refine_steps):
+                    opt_refine.zero_grad(set_to_none=True)
+                    refined = refiner(guided_out.points)
+                    terms = _merge(regularizers, refined, guided_out.affine)
+                    terms["fidelity"] = config.refine_fidelity * ((refined - guided_out.points) * unit).pow(2).sum(-1).mean()
+                    _check_finite(terms, step, run_dir)
+                    sum(terms.values()).backward()
+                    opt_refine.step()
+                opt_refine.zero_grad(set_to_none=True)
+                logged.update({name: float(value.detach()) for name, value in terms.items()})
+
+            # ---- log, checkpoint
+            step += 1
+            history.append({"step": step, **logged})
+            if callback is not None:
+                callback(StepInfo(step, config.steps, logged, config.lr_local * factor, config.lr_global * factor, time.perf_counter() - started))
+            if step % config.checkpoint_every == 0 or step == config.steps or interrupt.requested:
+                save_checkpoint(step)
+
+    with torch.no_grad():
+        points = model().points
+        if refiner is not None:
+            points = refiner(points)
+    if step == start_step and checkpoint_path is not None and not checkpoint_path.exists():
+        save_checkpoint(step)
+    return OptimResult(points.detach().float().cpu(), history, step, interrupted=interrupt.requested and step < config.steps)
+

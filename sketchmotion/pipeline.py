@@ -1,0 +1,191 @@
+"""The animate pipeline: sketch in, run folder and outputs out. The CLI is a thin layer over this.
+
+A run folder holds ``config.json`` (the resolved :class:`RunConfig`), ``checkpoint.pt``,
+``animation.npz`` (re-exportable with ``sketchmotion export``), ``history.json`` (loss terms per
+step) and the requested outputs.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import torch
+
+from .animation import Animation
+from .errors import ConfigError, InputError
+from .io import atomic_write_text
+from .optim import CHECKPOINT_NAME, OptimResult, RunConfig, StepInfo, optimise
+from .svg.reader import load_sketch
+
+CONFIG_NAME = "config.json"
+ANIMATION_NAME = "animation.npz"
+HISTORY_NAME = "history.json"
+
+
+class Interrupted(InputError):
+    """The run was interrupted (Ctrl-C); a checkpoint and the latest animation were saved."""
+
+
+@dataclass
+class AnimateResult:
+    animation: Animation
+    run_dir: Path
+    outputs: list[Path]
+    result: OptimResult
+
+
+def default_run_dir(sketch_path: str | Path, root: str | Path = "runs") -> Path:
+    """``runs/<sketch stem>``, with ``-2``, ``-3`` … appended when taken."""
+    stem = Path(sketch_path).stem or "sketch"
+    candidate = Path(root) / stem
+    index = 2
+    while candidate.exists():
+        candidate = Path(root) / f"{stem}-{index}"
+        index += 1
+    return candidate
+
+
+def resolve_device(name: str) -> torch.device:
+    """``auto`` picks cuda, then mps, then cpu; an unavailable device is a :class:`ConfigError`."""
+    from .guidance.loader import resolve_device as _resolve
+
+    return _resolve(name)
+
+
+def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callable[[str], None]):
+    """The guidance of a run: target-video guidance when ``config.target`` is set, else SDS."""
+    if config.target:
+        from .guidance.target import TargetVideoGuidance
+
+        return TargetVideoGuidance.from_file(
+            config.target, sketch, num_frames=config.optim.num_frames, size=config.optim.render_size, device=device
+        )
+    if not config.prompt:
+        raise ConfigError("a prompt is required (or --target for target-video guidance)")
+    from .guidance import SDSGuidance
+    from .guidance.loader import parse_dtype
+
+    dtype = parse_dtype(config.dtype, device)
+    guidance = SDSGuidance.from_pretrained(
+        config.model,
+        config.prompt,
+        device=device,
+        dtype=dtype,
+        revision=config.revision,
+        negative_prompt=config.negative_prompt,
+        config=config.guidance,
+    )
+    estimate = estimate_step_seconds(guidance, device, config)
+    if estimate is not None and estimate > 60:
+        total = estimate * config.optim.steps
+        log(
+            f"warning: on {device.type} this model needs about {estimate / 60:.0f} min per step, "
+            f"~{total / 86400:.1f} days for {config.optim.steps} steps; use a GPU (--device cuda) or fewer steps"
+        )
+    return guidance
+
+
+def estimate_step_seconds(guidance, device: torch.device, config: RunConfig) -> float | None:
+    """Rough seconds per optimisation step of the text-to-video prior on this device.
+
+    Scaled from a measurement on a 2-core CPU: ~340 s for one UNet call of the 1.4 B-parameter
+    ModelScope UNet on 24 frames at 256² (batch 2) plus ~11 s per frame of VAE encode+backward.
+    Returns ``None`` on accelerators (seconds per step there).
+    """
+    if device.type != "cpu":
+        return None
+    unet = getattr(guidance, "unet", None)
+    if unet is None:
+        return None
+    params = sum(p.numel() for p in unet.parameters())
+    pixels = (config.optim.render_size / 256) ** 2 * (config.optim.num_frames / 24)
+    per_call = 340.0 * params / 1.41e9 * pixels + 11.0 * params / 1.41e9 * pixels * config.optim.num_frames
+    passes = 2 if config.optim.passes == "two" else 1
+    return per_call * passes
+
+
+def animate(
+    config: RunConfig,
+    outputs: Sequence[str | Path] = (),
+    run_dir: str | Path | None = None,
+    resume: bool = False,
+    progress: Callable[[StepInfo], None] | None = None,
+    log: Callable[[str], None] = lambda message: None,
+    export_size: int = 512,
+) -> AnimateResult:
+    """Run (or resume) one animation and write its run folder and ``outputs``."""
+    from .losses import ARAPLoss, LengthAreaLoss
+    from .motion import build_motion_model
+    from .writers import write_outputs
+
+    from .writers import check_outputs
+
+    config.optim.validate()
+    check_outputs(list(outputs))  # a bad -o fails now, not after the whole run
+    run_dir = Path(run_dir) if run_dir is not None else default_run_dir(config.sketch)
+    if resume:
+        if not (run_dir / CONFIG_NAME).is_file():
+            raise InputError(f"cannot resume: {run_dir} has no {CONFIG_NAME}")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    config.save(run_dir / CONFIG_NAME)
+
+    sketch = load_sketch(config.sketch, canvas_size=config.canvas_size, max_segment_length=config.max_segment_length)
+    for warning in sketch.warnings:
+        log(f"warning: {warning}")
+    device = resolve_device(config.device)
+    torch.manual_seed(config.optim.seed)
+    config.motion.seed = config.optim.seed
+    model = build_motion_model(config.motion_kind, sketch, config.optim.num_frames, config.motion).to(device)
+    guidance = build_guidance(config, sketch, device, log)
+
+    regularizers = []
+    losses = config.losses
+    if losses.lambda_length > 0 or losses.lambda_area > 0:
+        regularizers.append(LengthAreaLoss(sketch, losses).to(device))
+    if losses.lambda_arap > 0:
+        regularizers.append(ARAPLoss(sketch, losses).to(device))
+
+    started = time.perf_counter()
+    result = optimise(
+        sketch,
+        model,
+        guidance,
+        regularizers,
+        config.optim,
+        run_dir=run_dir,
+        resume=resume and (run_dir / CHECKPOINT_NAME).exists(),
+        callback=progress,
+        config_dict=config.to_dict(),
+    )
+    metadata = {
+        "prompt": config.prompt,
+        "preset": config.preset,
+        "motion": config.motion_kind,
+        "steps": result.step,
+        "seconds": round(time.perf_counter() - started, 3),
+        "config": config.to_dict(),
+    }
+    if config.target:
+        metadata["target"] = str(config.target)
+    animation = Animation(sketch, result.points, fps=config.fps, metadata=metadata)
+    animation.save(run_dir / ANIMATION_NAME)
+    atomic_write_text(run_dir / HISTORY_NAME, json.dumps(result.history))
+    if result.interrupted:
+        raise Interrupted(
+            f"interrupted at step {result.step}/{config.optim.steps}; saved {run_dir / ANIMATION_NAME}; "
+            f"continue with: sketchmotion animate --resume {run_dir}"
+        )
+    written = write_outputs(animation, list(outputs), size=export_size) if outputs else []
+    return AnimateResult(animation, run_dir, written, result)
+
+
+def load_run_config(run_dir: str | Path) -> RunConfig:
+    """The resolved config of a run folder."""
+    path = Path(run_dir) / CONFIG_NAME
+    if not path.is_file():
+        raise InputError(f"{run_dir} is not a run folder (no {CONFIG_NAME})")
+    return RunConfig.load(path)

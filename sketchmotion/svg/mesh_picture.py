@@ -1,0 +1,101 @@
+"""A picture of what the tool sees: strokes, control points and the Delaunay mesh (``inspect -o``)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import svgwrite
+import torch
+
+from ..errors import ConfigError
+from ..geometry.mesh import delaunay_triangles, triangle_edges
+from ..io import atomic_path, atomic_write_text
+from .summary import anchor_and_handle_indices
+from .writer import frame_points, stroke_attributes, stroke_path_data
+
+MESH_COLOR = "#7fb3e6"
+HANDLE_LINE_COLOR = "#9a9a9a"
+ANCHOR_COLOR = "#c0392b"
+HANDLE_COLOR = "#1f5fa8"
+PICTURE_FORMATS = (".svg", ".png")
+
+
+def _fmt(value: float) -> str:
+    text = f"{value:.3f}".rstrip("0").rstrip(".")
+    return "0" if text in ("-0", "") else text
+
+
+def mesh_picture_svg(sketch, triangles: torch.Tensor | None = None, show_mesh: bool = True) -> str:
+    """SVG text, in canvas px, of the sketch with its control points and Delaunay triangulation.
+
+    Layers, bottom to top: white background, mesh edges (thin blue), strokes (their own colour,
+    width and opacity), handle lines (grey, from each handle to its anchor), anchors (filled
+    red squares: points the curve passes through), handles (hollow blue circles).
+
+    Args:
+        sketch: the :class:`~sketchmotion.svg.sketch.Sketch`.
+        triangles: ``(T, 3)`` long mesh; default :func:`~sketchmotion.geometry.mesh.delaunay_triangles`.
+        show_mesh: draw the mesh edges.
+    """
+    size = sketch.canvas_size
+    unit = size / 256.0  # marker sizes follow the canvas so the picture reads the same at any size
+    pts = frame_points(sketch, None, "canvas")
+    drawing = svgwrite.Drawing(size=(str(size), str(size)), profile="full", debug=False)
+    drawing.viewbox(0, 0, size, size)
+    drawing.add(drawing.rect(insert=(0, 0), size=(size, size), fill="white"))
+    if show_mesh:
+        if triangles is None:
+            triangles = delaunay_triangles(sketch.points)
+        edges = triangle_edges(torch.as_tensor(triangles, dtype=torch.long)).numpy()
+        if edges.shape[0]:
+            data = " ".join(
+                f"M {_fmt(pts[a, 0])} {_fmt(pts[a, 1])} L {_fmt(pts[b, 0])} {_fmt(pts[b, 1])}" for a, b in edges
+            )
+            drawing.add(drawing.path(d=data, fill="none", stroke=MESH_COLOR, stroke_width=_fmt(0.6 * unit), stroke_opacity="0.9"))
+    strokes = drawing.g(id="strokes", opacity="0.6")  # lighter, so points on top of them stand out
+    for stroke_idx in range(sketch.num_strokes):
+        strokes.add(drawing.path(d=stroke_path_data(sketch, pts, stroke_idx), **stroke_attributes(sketch, stroke_idx, "canvas")))
+    drawing.add(strokes)
+    segments = sketch.segments.numpy()
+    handle_lines = []
+    for first, handle1, handle2, last in segments:
+        handle_lines.append(f"M {_fmt(pts[first, 0])} {_fmt(pts[first, 1])} L {_fmt(pts[handle1, 0])} {_fmt(pts[handle1, 1])}")
+        handle_lines.append(f"M {_fmt(pts[last, 0])} {_fmt(pts[last, 1])} L {_fmt(pts[handle2, 0])} {_fmt(pts[handle2, 1])}")
+    drawing.add(drawing.path(d=" ".join(handle_lines), fill="none", stroke=HANDLE_LINE_COLOR, stroke_width=_fmt(0.5 * unit)))
+    anchors, handles = anchor_and_handle_indices(sketch)
+    half = 1.6 * unit
+    anchor_group = drawing.g(id="anchors", fill=ANCHOR_COLOR)
+    for idx in anchors.tolist():
+        anchor_group.add(drawing.rect(insert=(_fmt(pts[idx, 0] - half), _fmt(pts[idx, 1] - half)), size=(_fmt(2 * half), _fmt(2 * half))))
+    drawing.add(anchor_group)
+    handle_group = drawing.g(id="handles", fill="white", stroke=HANDLE_COLOR, stroke_width=_fmt(0.6 * unit))
+    for idx in handles.tolist():
+        handle_group.add(drawing.circle(center=(_fmt(pts[idx, 0]), _fmt(pts[idx, 1])), r=_fmt(1.4 * unit)))
+    drawing.add(handle_group)
+    return drawing.tostring()
+
+
+def write_mesh_picture(
+    sketch, path: str | os.PathLike, size: int | None = None, triangles: torch.Tensor | None = None
+) -> Path:
+    """Write :func:`mesh_picture_svg` to ``path`` atomically: ``.svg`` as is, ``.png`` rendered by resvg.
+
+    ``size``: PNG width in px (default twice the canvas, at least 512).
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in PICTURE_FORMATS:
+        raise ConfigError(f"the picture must be .svg or .png, got {path.name!r}")
+    svg_text = mesh_picture_svg(sketch, triangles)
+    if suffix == ".svg":
+        return atomic_write_text(path, svg_text)
+    from PIL import Image
+
+    from .render import render_svg
+
+    pixels = render_svg(svg_text, size or max(512, 2 * sketch.canvas_size))
+    with atomic_path(path) as tmp:
+        Image.fromarray(np.ascontiguousarray(pixels)).save(tmp, format="PNG")
+    return path

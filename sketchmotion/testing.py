@@ -1,0 +1,255 @@
+"""Tiny randomly initialised models in the real folder layouts, for tests and demos without weights.
+
+Like diffusers' ``get_dummy_components``, but written to disk with ``save_pretrained`` so that
+tests load them through :mod:`sketchmotion.guidance.loader`, the path a user's model takes::
+
+    python -m sketchmotion.testing tiny-model DIR    # ModelScope-style text-to-video (64 px frames)
+    python -m sketchmotion.testing tiny-clip DIR     # CLIP (224 px input, CLIP normalisation)
+    python -m sketchmotion.testing tiny-xclip DIR    # X-CLIP (8 frames, ImageNet normalisation)
+
+The tokenizers are built in memory from a byte-level vocabulary (every byte, with and without
+CLIP's ``</w>`` end-of-word mark, no merges), so nothing is downloaded. Outputs are random: these
+models test plumbing, shapes, gradients and determinism, never quality.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+import torch
+
+from .errors import InputError
+from .io import atomic_dir
+
+TINY_FRAME_SIZE = 64
+"""Native frame side (px) of the tiny text-to-video model: UNet sample_size 8 x VAE factor 8."""
+
+_TOKENIZER_MAX_LENGTH = 77
+_TEXT_WIDTH = 32
+_README = (
+    "# Tiny random {kind}\n\nWritten by `python -m sketchmotion.testing {command}` (seed {seed}) for tests.\n"
+    "Randomly initialised: it exercises loading, shapes and gradients, not quality.\n"
+)
+
+
+def byte_level_vocab() -> dict[str, int]:
+    """CLIP-style byte-level vocabulary: 2 special tokens, then the 256 byte symbols, then each with ``</w>``.
+
+    The byte symbols are GPT-2's printable stand-ins (printable Latin-1 bytes map to themselves,
+    the others to code points from 256 up), so any UTF-8 text tokenizes without unknown tokens.
+    """
+    printable = set(range(ord("!"), ord("~") + 1)) | set(range(ord("¡"), ord("¬") + 1)) | set(range(ord("®"), ord("ÿ") + 1))
+    symbols, extra = [], 0
+    for byte in range(256):
+        if byte in printable:
+            symbols.append(chr(byte))
+        else:
+            symbols.append(chr(256 + extra))
+            extra += 1
+    vocab = {"<|startoftext|>": 0, "<|endoftext|>": 1}
+    for symbol in symbols + [symbol + "</w>" for symbol in symbols]:
+        vocab[symbol] = len(vocab)
+    return vocab
+
+
+def tiny_tokenizer() -> Any:
+    """A working ``CLIPTokenizer`` (514 tokens, ``model_max_length`` 77) built offline."""
+    from transformers import CLIPTokenizer
+
+    return CLIPTokenizer(vocab=byte_level_vocab(), merges=[], model_max_length=_TOKENIZER_MAX_LENGTH)
+
+
+def _text_config() -> dict[str, Any]:
+    return dict(
+        vocab_size=len(byte_level_vocab()), hidden_size=_TEXT_WIDTH, intermediate_size=64, num_hidden_layers=2,
+        num_attention_heads=4, max_position_embeddings=_TOKENIZER_MAX_LENGTH, bos_token_id=0, eos_token_id=1,
+        pad_token_id=1,
+    )
+
+
+def _save_tokenizer(tokenizer: Any, folder: Path, *, vocab_files_only: bool = False) -> None:
+    """``save_pretrained`` plus ``vocab.json`` / ``merges.txt`` as the real CLIP repositories ship them."""
+    tokenizer.save_pretrained(folder)
+    (folder / "vocab.json").write_text(json.dumps(tokenizer.get_vocab(), ensure_ascii=False))
+    (folder / "merges.txt").write_text("#version: 0.2\n")
+    if vocab_files_only:  # the ModelScope repository's tokenizer/ has no tokenizer.json
+        (folder / "tokenizer.json").unlink()
+
+
+def _save_fp16_variant(model: torch.nn.Module, path: Path) -> None:
+    """The ``variant="fp16"`` weights file of ``model`` (what ``save_pretrained(variant="fp16")`` writes
+    for a half-precision model, without casting the model itself)."""
+    from safetensors.torch import save_file
+
+    state = {name: tensor.detach().to(torch.float16).contiguous() for name, tensor in model.state_dict().items()}
+    save_file(state, str(path), metadata={"format": "pt"})
+
+
+def _check_target(directory: Path, marker: str) -> None:
+    """Refuse to replace a non-empty folder that is not a previous model of this kind."""
+    if directory.exists() and (not directory.is_dir() or (any(directory.iterdir()) and not (directory / marker).is_file())):
+        raise InputError(f"{directory} exists and is not an empty folder or a model folder; choose another path")
+
+
+def _write_readme(folder: Path, kind: str, command: str, seed: int) -> None:
+    (folder / "README.md").write_text(_README.format(kind=kind, command=command, seed=seed))
+
+
+def make_tiny_text_to_video(directory: str | Path, seed: int = 0) -> Path:
+    """Write a tiny ModelScope-style text-to-video model (~0.1 M UNet3D, ~25 k VAE) to ``directory``.
+
+    Layout as ``ali-vilab/text-to-video-ms-1.7b``: ``model_index.json``, ``unet/``, ``vae/``,
+    ``text_encoder/`` (each ``config.json`` + safetensors, plus ``.fp16`` variants), ``tokenizer/``
+    (``vocab.json`` + ``merges.txt``), ``scheduler/`` (ModelScope's DDIM config: scaled-linear betas
+    0.00085-0.012, 1000 steps, epsilon prediction). The VAE has 4 blocks (frames / 8, like the real
+    one) and the UNet's ``sample_size`` is 8, so its native frames are :data:`TINY_FRAME_SIZE` px.
+    The global torch RNG is left untouched. Returns the folder.
+    """
+    from diffusers import AutoencoderKL, DDIMScheduler, UNet3DConditionModel
+    from diffusers import __version__ as diffusers_version
+    from transformers import CLIPTextConfig, CLIPTextModel
+
+    from .guidance.loader import quiet_progress_bars
+
+    directory = Path(directory)
+    _check_target(directory, "model_index.json")
+    with torch.random.fork_rng(devices=[]), quiet_progress_bars(), atomic_dir(directory) as tmp:
+        torch.manual_seed(seed)
+        unet = UNet3DConditionModel(
+            sample_size=TINY_FRAME_SIZE // 8, in_channels=4, out_channels=4,
+            down_block_types=("CrossAttnDownBlock3D", "DownBlock3D"), up_block_types=("UpBlock3D", "CrossAttnUpBlock3D"),
+            block_out_channels=(8, 16), layers_per_block=1, norm_num_groups=4,
+            cross_attention_dim=_TEXT_WIDTH, attention_head_dim=4,
+        )
+        vae = AutoencoderKL(
+            in_channels=3, out_channels=3, latent_channels=4, sample_size=TINY_FRAME_SIZE,
+            down_block_types=("DownEncoderBlock2D",) * 4, up_block_types=("UpDecoderBlock2D",) * 4,
+            block_out_channels=(8, 8, 8, 8), layers_per_block=1, norm_num_groups=4,
+        )
+        text_encoder = CLIPTextModel(CLIPTextConfig(**_text_config()))
+        for name, model, weights in (
+            ("unet", unet, "diffusion_pytorch_model"), ("vae", vae, "diffusion_pytorch_model"),
+            ("text_encoder", text_encoder, "model"),
+        ):
+            model.save_pretrained(tmp / name)
+            _save_fp16_variant(model, tmp / name / f"{weights}.fp16.safetensors")
+        _save_tokenizer(tiny_tokenizer(), tmp / "tokenizer", vocab_files_only=True)
+        DDIMScheduler(
+            num_train_timesteps=1000, beta_start=0.00085, beta_end=0.012, beta_schedule="scaled_linear",
+            clip_sample=False, set_alpha_to_one=False, steps_offset=1, prediction_type="epsilon",
+        ).save_pretrained(tmp / "scheduler")
+        index = {
+            "_class_name": "TextToVideoSDPipeline",
+            "_diffusers_version": diffusers_version,
+            "scheduler": ["diffusers", "DDIMScheduler"],
+            "text_encoder": ["transformers", "CLIPTextModel"],
+            "tokenizer": ["transformers", "CLIPTokenizer"],
+            "unet": ["diffusers", "UNet3DConditionModel"],
+            "vae": ["diffusers", "AutoencoderKL"],
+        }
+        (tmp / "model_index.json").write_text(json.dumps(index, indent=2) + "\n")
+        _write_readme(tmp, "text-to-video model", "tiny-model", seed)
+    return directory
+
+
+def _vision_config(**extra: Any) -> dict[str, Any]:
+    return dict(hidden_size=32, intermediate_size=64, num_hidden_layers=2, num_attention_heads=4,
+                image_size=224, patch_size=32, **extra)
+
+
+def make_tiny_clip(directory: str | Path, seed: int = 0) -> Path:
+    """Write a tiny CLIP model (~0.16 M parameters) with tokenizer and image processor to ``directory``.
+
+    Real layout of ``openai/clip-vit-base-patch32``: ``config.json``, ``model.safetensors``,
+    tokenizer files and ``preprocessor_config.json`` (224 px, CLIP mean/std), so
+    ``CLIPProcessor.from_pretrained(directory)`` and :func:`~sketchmotion.guidance.loader.load_clip`
+    work offline. Returns the folder.
+    """
+    from transformers import CLIPConfig, CLIPModel
+
+    from .guidance.loader import quiet_progress_bars
+
+    directory = Path(directory)
+    _check_target(directory, "config.json")
+    with torch.random.fork_rng(devices=[]), quiet_progress_bars(), atomic_dir(directory) as tmp:
+        torch.manual_seed(seed)
+        config = CLIPConfig(text_config=_text_config(), vision_config=_vision_config(), projection_dim=32)
+        CLIPModel(config).save_pretrained(tmp)
+        _save_tokenizer(tiny_tokenizer(), tmp)
+        _image_processor("CLIPImageProcessorPil", "CLIPImageProcessor")(
+            size={"shortest_edge": 224}, crop_size={"height": 224, "width": 224},
+            image_mean=[0.48145466, 0.4578275, 0.40821073], image_std=[0.26862954, 0.26130258, 0.27577711],
+        ).save_pretrained(tmp)
+        _write_readme(tmp, "CLIP model", "tiny-clip", seed)
+    return directory
+
+
+def make_tiny_xclip(directory: str | Path, seed: int = 0) -> Path:
+    """Write a tiny X-CLIP model (~0.19 M parameters, 8 frames) with its processor to ``directory``.
+
+    Real layout of ``microsoft/xclip-base-patch32``; the image processor is VideoMAE's at 224 px
+    with ImageNet mean/std (X-CLIP's own normalisation). ``mit_hidden_size == projection_dim`` as
+    X-CLIP requires. Returns the folder.
+    """
+    from transformers import XCLIPConfig, XCLIPModel
+
+    from .guidance.loader import quiet_progress_bars
+
+    directory = Path(directory)
+    _check_target(directory, "config.json")
+    with torch.random.fork_rng(devices=[]), quiet_progress_bars(), atomic_dir(directory) as tmp:
+        torch.manual_seed(seed)
+        config = XCLIPConfig(
+            text_config=_text_config(),
+            vision_config=_vision_config(num_frames=8, mit_hidden_size=32, mit_intermediate_size=64,
+                                         mit_num_hidden_layers=1, mit_num_attention_heads=4),
+            projection_dim=32, prompt_layers=1, prompt_num_attention_heads=4,
+        )
+        XCLIPModel(config).save_pretrained(tmp)
+        _save_tokenizer(tiny_tokenizer(), tmp)
+        _image_processor("VideoMAEImageProcessorPil", "VideoMAEImageProcessor")(
+            size={"shortest_edge": 224}, crop_size={"height": 224, "width": 224},
+            image_mean=[0.485, 0.456, 0.406], image_std=[0.229, 0.224, 0.225],
+        ).save_pretrained(tmp)
+        _write_readme(tmp, "X-CLIP model", "tiny-xclip", seed)
+    return directory
+
+
+def _image_processor(pil_name: str, fallback: str) -> Any:
+    import transformers
+
+    return getattr(transformers, pil_name, None) or getattr(transformers, fallback)
+
+
+_FACTORIES = {
+    "tiny-model": (make_tiny_text_to_video, "a tiny ModelScope-style text-to-video model"),
+    "tiny-clip": (make_tiny_clip, "a tiny CLIP model with its processor"),
+    "tiny-xclip": (make_tiny_xclip, "a tiny X-CLIP model with its processor"),
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m sketchmotion.testing {tiny-model,tiny-clip,tiny-xclip} DIR [--seed N]``."""
+    parser = argparse.ArgumentParser(prog="python -m sketchmotion.testing", description=__doc__.split("\n\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    for name, (_, help_text) in _FACTORIES.items():
+        command = commands.add_parser(name, help=f"write {help_text} to DIR", description=f"Write {help_text} to DIR.")
+        command.add_argument("directory", metavar="DIR", type=Path, help="output folder (created or replaced)")
+        command.add_argument("--seed", type=int, default=0, help="seed of the random weights (default 0)")
+    args = parser.parse_args(argv)
+    factory = _FACTORIES[args.command][0]
+    try:
+        path = factory(args.directory, seed=args.seed)
+    except InputError as exc:
+        sys.stderr.write(f"error: {exc}\n")
+        return 2
+    sys.stdout.write(f"{path}\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,51 @@
+"""Schedule, presets and run-config round trip (no model needed)."""
+
+import math
+
+import pytest
+
+from sketchmotion.errors import ConfigError
+from sketchmotion.optim import PRESETS, RunConfig, apply_preset, livesketch_lr_factor
+
+
+def test_schedule_warms_up_then_decays_to_final_ratio():
+    assert livesketch_lr_factor(0, 1000) == pytest.approx(0.1)
+    assert livesketch_lr_factor(100, 1000) == pytest.approx(math.exp(math.log(0.002) * 0.9 + math.log(0.0008) * 0.1) / 0.002)
+    assert livesketch_lr_factor(1000, 1000) == pytest.approx(0.0008 / 0.002)
+    values = [livesketch_lr_factor(s, 1000) for s in range(0, 100, 10)]
+    assert values == sorted(values)  # warm-up is monotone
+    assert livesketch_lr_factor(500, 1000) > livesketch_lr_factor(900, 1000)
+    assert livesketch_lr_factor(50, 1000, delay_steps=0) == pytest.approx(math.exp(math.log(0.002) * 0.95 + math.log(0.0008) * 0.05) / 0.002)
+
+
+@pytest.mark.parametrize("preset", sorted(PRESETS))
+def test_presets_set_the_ablation_weights(preset):
+    cfg = apply_preset(RunConfig(), preset)
+    la = cfg.losses.lambda_length > 0 and cfg.losses.lambda_area > 0
+    arap = cfg.losses.lambda_arap > 0
+    expected = {"paper": (True, True), "livesketch": (False, False), "no-la": (False, True), "no-arap": (True, False), "fast": (True, True)}
+    assert (la, arap) == expected[preset]
+    if preset == "paper":
+        assert (cfg.losses.lambda_length, cfg.losses.lambda_area, cfg.losses.lambda_arap) == (0.1, 1e-5, 0.1)
+        assert cfg.optim.steps == 1000 and cfg.optim.num_frames == 24 and cfg.optim.render_size == 256
+        assert (cfg.optim.lr_local, cfg.optim.lr_global) == (0.005, 1e-4)
+        assert (cfg.optim.guidance_scale_local, cfg.optim.guidance_scale_global) == (30.0, 40.0)
+    if preset == "fast":
+        assert cfg.optim.passes == "single" and cfg.optim.steps < 1000
+
+
+def test_unknown_preset_and_bad_values():
+    with pytest.raises(ConfigError):
+        apply_preset(RunConfig(), "nope")
+    cfg = RunConfig()
+    cfg.optim.num_frames = 1
+    with pytest.raises(ConfigError):
+        cfg.optim.validate()
+
+
+def test_run_config_round_trip(tmp_path):
+    cfg = apply_preset(RunConfig(sketch="a.svg", prompt="a horse"), "no-arap")
+    cfg.optim.steps = 7
+    cfg.save(tmp_path / "config.json")
+    back = RunConfig.load(tmp_path / "config.json")
+    assert back.to_dict() == cfg.to_dict()
