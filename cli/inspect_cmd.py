@@ -30,13 +30,16 @@ def inspect(
         typer.Option("--output", "-o", help="Also write a picture of the strokes, control points and mesh (.png or .svg)."),
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the facts as JSON on stdout instead of tables.")] = False,
-    canvas: Annotated[int, typer.Option("--canvas", min=8, max=16384, help="Side of the square canvas the sketch is fitted into, px.")] = 256,
+    canvas: Annotated[
+        int, typer.Option("--canvas", min=8, max=16384, help="Side of the square canvas the sketch is fitted into, px.")
+    ] = 256,
     max_segment_length: Annotated[
         Optional[float],
         typer.Option("--max-segment-length", min=0.01, help="Split cubic segments longer than this (canvas px) to add control points."),
     ] = None,
     size: Annotated[
-        Optional[int], typer.Option("--size", min=16, max=8192, help="Width of the PNG picture in px (default: twice the canvas, at least 512).")
+        Optional[int],
+        typer.Option("--size", min=16, max=8192, help="Width of the PNG picture in px (default: twice the canvas, at least 512)."),
     ] = None,
 ) -> None:
     """Show the strokes, control points, Delaunay mesh and canvas mapping of an SVG sketch."""
@@ -63,11 +66,11 @@ def _inspect_svg(
     if as_json:
         typer.echo(json.dumps(summary, indent=2))
         if output is not None:
-            err_console.print(f"wrote {escape(str(output))}", highlight=False)
+            err_console.print(f"wrote {escape(str(output))}", highlight=False, soft_wrap=True)
         return
     _print_tables(summary)
     if output is not None:
-        console.print(f"wrote [bold]{escape(str(output))}[/]", highlight=False)
+        console.print(f"wrote [bold]{escape(str(output))}[/]", highlight=False, soft_wrap=True)
 
 
 def _print_tables(summary: dict[str, Any]) -> None:

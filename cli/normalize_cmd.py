@@ -63,4 +63,5 @@ def normalize(
         f"wrote [bold]{escape(str(output))}[/]: {sketch.num_strokes} strokes, {sketch.num_segments} segments, "
         f"{sketch.num_points} control points ({where})",
         highlight=False,
+        soft_wrap=True,
     )

@@ -68,14 +68,18 @@ def test_arc_length_matches_svgpathtools_on_the_corpus(corpus):
 
 
 def test_a_fixed_rule_is_not_enough_near_cusps():
-    # a cusp: the speed is zero mid-curve; cutting there is what makes the default accurate
-    ctrl = torch.tensor([[0.0, 0.0], [100.0, 60.0], [0.0, 60.0], [100.0, 0.0]], dtype=F64)
+    # a cusp at u0 = 0.3 (f′(u0) = 0); cutting there is what makes the default accurate
+    u0 = 0.3
+    d0, d1 = np.array([60.0, 20.0]), np.array([-30.0, 50.0])
+    d2 = -((1 - u0) ** 2 * d0 + 2 * u0 * (1 - u0) * d1) / u0**2
+    p0 = np.array([10.0, 10.0])
+    ctrl = torch.tensor(np.stack([p0, p0 + d0, p0 + d0 + d1, p0 + d0 + d1 + d2]), dtype=F64)
     reference = _svgpathtools_length(ctrl.numpy())
-    minimum = speed_minima(ctrl)
-    assert minimum.max() == pytest.approx(0.5, abs=1e-9)
+    assert speed_minima(ctrl).max() == pytest.approx(u0, abs=1e-9)
     fixed = cubic_arc_length(ctrl, split_at_cusps=False).item()
     broken = cubic_arc_length(ctrl).item()
-    assert abs(broken - reference) / reference < 1e-9 < abs(fixed - reference) / reference
+    assert abs(broken - reference) / reference < 1e-8
+    assert abs(fixed - reference) / reference > 1e-5
 
 
 def test_stroke_lengths_of_lines_and_shapes():

@@ -12,8 +12,7 @@ from __future__ import annotations
 
 import torch
 
-from .bezier import bernstein_derivative
-from .polynomial import norm_minima
+from .polynomial import bezier_to_power, norm_minima, power_eval
 from .quadrature import broken_rule, composite_gauss_legendre
 
 
@@ -55,9 +54,7 @@ def cubic_arc_length(ctrl: torch.Tensor, order: int = 16, pieces: int = 2, split
         ``(...)`` lengths in the units of ``ctrl``. Differentiable w.r.t. ``ctrl``.
     """
     nodes, weights = composite_gauss_legendre(order, pieces, device=ctrl.device, dtype=ctrl.dtype)
-    if not split_at_cusps:
-        tangents = torch.einsum("nj,...jd->...nd", bernstein_derivative(nodes), ctrl)
-        return (safe_norm(tangents) * weights).sum(dim=-1)
-    u, w = broken_rule(speed_minima(ctrl), nodes, weights)  # (..., 3N)
-    tangents = torch.einsum("...nj,...jd->...nd", bernstein_derivative(u), ctrl)
-    return (safe_norm(tangents) * w).sum(dim=-1)
+    if split_at_cusps:
+        nodes, weights = broken_rule(speed_minima(ctrl), nodes, weights)  # (..., 3N)
+    tangents = power_eval(bezier_to_power(derivative_control_points(ctrl)), nodes)  # (..., N, 2)
+    return (safe_norm(tangents) * weights).sum(dim=-1)

@@ -41,6 +41,18 @@ def bezier_to_power(ctrl: torch.Tensor) -> torch.Tensor:
     return torch.einsum("kj,...jd->...kd", matrix, ctrl)
 
 
+def power_eval(coefficients: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """Evaluate vector polynomials by Horner's rule.
+
+    ``coefficients: (..., n + 1, D)`` (``u⁰`` first), ``u: (..., N)`` or ``(N,)`` -> ``(..., N, D)``.
+    """
+    u = u[..., None]
+    value = coefficients[..., -1:, :]
+    for k in range(coefficients.shape[-2] - 2, -1, -1):
+        value = value * u + coefficients[..., k : k + 1, :]
+    return value.expand(*value.shape[:-2], u.shape[-2], value.shape[-1]) if value.shape[-2] == 1 else value
+
+
 def polyval(coefficients: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
     """Horner evaluation. ``coefficients: (..., n + 1)`` (``u⁰`` first), ``u: (..., N)`` -> ``(..., N)``."""
     value = coefficients[..., -1:].expand(coefficients.shape[:-1] + (u.shape[-1],))
@@ -49,43 +61,61 @@ def polyval(coefficients: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
     return value
 
 
-def norm_minima(ctrl: torch.Tensor, count: int, grid: int = 32, newton_steps: int = 4) -> torch.Tensor:
+def _norm_derivative_coefficients(ctrl: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Power coefficients of ``h = Q·Q′`` (half the derivative of ``|Q|²``) and of ``h′``."""
+    power = bezier_to_power(ctrl)  # (..., n + 1, D)
+    exponents = torch.arange(1, power.shape[-2], dtype=power.dtype, device=power.device)
+    slope = power[..., 1:, :] * exponents[:, None]  # Q′, (..., n, D)
+    scatter = _product_scatter(power.shape[-2], slope.shape[-2]).to(power)
+    half = torch.einsum("...id,...jd,ijk->...k", power, slope, scatter)  # (..., 2n)
+    second = half[..., 1:] * torch.arange(1, half.shape[-1], dtype=power.dtype, device=power.device)
+    return half, second
+
+
+def norm_minima(ctrl: torch.Tensor, count: int, grid: int = 32, newton_steps: int = 4, differentiable: bool = True) -> torch.Tensor:
     """Interior local minima of ``|Q(u)|`` on (0, 1) for a vector polynomial ``Q`` in Bézier form.
 
     ``|Q|²`` has derivative ``2 Q·Q′``; its − to + sign changes on a ``grid``-cell grid are
-    bracketed, then refined by regula falsi and ``newton_steps`` Newton steps kept inside the cell.
-    Minima closer together than one cell may be merged or missed (then ``|Q|`` barely varies there).
+    bracketed, then refined by regula falsi and ``newton_steps`` Newton steps kept inside the cell
+    (in float64). Minima closer together than one cell may be merged or missed (then ``|Q|`` barely
+    varies there).
 
     Args:
         ctrl: ``(..., n + 1, D)`` Bézier control points of ``Q``.
         count: how many minima to return (the first ones along ``u``).
+        differentiable: attach the implicit-function gradient ``du*/dctrl = −(∂h/∂ctrl)/(∂h/∂u)``
+            of ``h(u*) = Q·Q′ = 0`` (through one final Newton step), so that a quadrature broken at
+            these points has the exact gradient of its own value.
 
     Returns:
-        ``(..., count)`` parameters in [0, 1], ascending among those found; missing ones are 0.
-        Computed in float64 without gradient (they only place quadrature break points).
+        ``(..., count)`` parameters in [0, 1], ascending among those found; missing ones are 0
+        (and carry no gradient).
     """
     with torch.no_grad():
-        power = bezier_to_power(ctrl.detach().to(torch.float64))  # (..., n + 1, D)
-        exponents = torch.arange(1, power.shape[-2], dtype=torch.float64, device=power.device)
-        slope = power[..., 1:, :] * exponents[:, None]  # Q′, (..., n, D)
-        scatter = _product_scatter(power.shape[-2], slope.shape[-2]).to(power)
-        half_derivative = torch.einsum("...id,...jd,ijk->...k", power, slope, scatter)  # Q·Q′, (..., 2n)
-        second = half_derivative[..., 1:] * torch.arange(1, half_derivative.shape[-1], dtype=torch.float64, device=power.device)
-
-        u = torch.linspace(0.0, 1.0, grid + 1, dtype=torch.float64, device=power.device)
-        values = polyval(half_derivative, u.expand(half_derivative.shape[:-1] + (grid + 1,)))
+        half, second = _norm_derivative_coefficients(ctrl.detach().to(torch.float64))
+        u = torch.linspace(0.0, 1.0, grid + 1, dtype=torch.float64, device=ctrl.device)
+        values = polyval(half, u.expand(half.shape[:-1] + (grid + 1,)))
         rising = (values[..., :-1] < 0) & (values[..., 1:] >= 0)  # (..., grid)
         # the first ``count`` rising cells: highest score = smallest cell index
-        score = rising.to(torch.float64) * (grid - torch.arange(grid, dtype=torch.float64, device=power.device))
+        score = rising.to(torch.float64) * (grid - torch.arange(grid, dtype=torch.float64, device=ctrl.device))
         best, cell = torch.topk(score, min(count, grid), dim=-1)
+        found = best > 0
         lo = cell.to(torch.float64) / grid
         hi = lo + 1.0 / grid
         v_lo = torch.gather(values[..., :-1], -1, cell)
         v_hi = torch.gather(values[..., 1:], -1, cell)
         x = lo - v_lo * (hi - lo) / (v_hi - v_lo).clamp_min(1e-300)
         for _ in range(newton_steps):
-            f, df = polyval(half_derivative, x), polyval(second, x)
+            f, df = polyval(half, x), polyval(second, x)
             ok = df != 0
             step = torch.where(ok, f / torch.where(ok, df, torch.ones_like(df)), torch.zeros_like(f))
             x = torch.minimum(torch.maximum(x - step, lo), hi)
-        return torch.where(best > 0, x, torch.zeros_like(x)).to(ctrl.dtype)
+        x = torch.where(found, x, torch.zeros_like(x)).to(ctrl.dtype)
+    if not (differentiable and ctrl.requires_grad):
+        return x
+    half, second = _norm_derivative_coefficients(ctrl)
+    h = polyval(half, x)
+    dh = polyval(second, x).detach()
+    usable = found & (dh.abs() > 1e-12 * (half.detach().abs().amax(-1, keepdim=True) + 1e-300))
+    step = h / torch.where(usable, dh, torch.ones_like(dh))
+    return torch.where(usable, (x - step).clamp(0.0, 1.0), x)

@@ -38,10 +38,10 @@ def broken_rule(breaks: torch.Tensor, nodes: torch.Tensor, weights: torch.Tensor
         nodes, weights: ``(N,)`` a rule on [0, 1] (e.g. :func:`composite_gauss_legendre`).
 
     Returns:
-        ``(u, w)``, both ``(..., (m + 1) N)``: nodes and weights of the broken rule, carrying no
-        gradient w.r.t. ``breaks``.
+        ``(u, w)``, both ``(..., (m + 1) N)``: nodes and weights of the broken rule
+        (differentiable w.r.t. ``breaks``, so a quadrature value's gradient includes the motion of
+        its break points).
     """
-    breaks = breaks.detach()
     zero, one = torch.zeros_like(breaks[..., :1]), torch.ones_like(breaks[..., :1])
     bounds = torch.cat([zero, breaks, one], dim=-1).sort(dim=-1).values
     start, width = bounds[..., :-1], bounds[..., 1:] - bounds[..., :-1]

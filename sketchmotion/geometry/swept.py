@@ -27,7 +27,7 @@ import torch
 
 from .affine import polar_decompose, rotation_matrices, wrap_angle
 from .bezier import bernstein, bernstein_derivative
-from .polynomial import norm_minima
+from .polynomial import bezier_to_power, norm_minima, power_eval
 from .quadrature import broken_rule, composite_gauss_legendre
 
 
@@ -72,16 +72,12 @@ def cubic_swept_area_linear(
     nodes, weights = composite_gauss_legendre(order, pieces, device=ctrl0.device, dtype=ctrl0.dtype)
     displacement = ctrl1 - ctrl0
     if split_at_still_points:
-        u, w = broken_rule(norm_minima(displacement, count=2), nodes, weights)  # (..., 3N)
-        spec = "...nj,...jd->...nd"
-    else:
-        u, w, spec = nodes, weights, "nj,...jd->...nd"
-    d_basis, basis = bernstein_derivative(u), bernstein(u)  # (..., N, 4)
-    tangent0 = torch.einsum(spec, d_basis, ctrl0)  # (..., N, 2)
-    tangent1 = torch.einsum(spec, d_basis, ctrl1)
-    velocity = torch.einsum(spec, basis, displacement)  # ∂f/∂s, constant in s
+        nodes, weights = broken_rule(norm_minima(displacement, count=2), nodes, weights)  # (..., 3N)
+    tangent0 = power_eval(bezier_to_power(3.0 * (ctrl0[..., 1:, :] - ctrl0[..., :-1, :])), nodes)  # (..., N, 2)
+    tangent1 = power_eval(bezier_to_power(3.0 * (ctrl1[..., 1:, :] - ctrl1[..., :-1, :])), nodes)
+    velocity = power_eval(bezier_to_power(displacement), nodes)  # ∂f/∂s, constant in s
     integrand = abs_linear_integral(cross2d(tangent0, velocity), cross2d(tangent1, velocity))
-    return (integrand * w).sum(dim=-1)
+    return (integrand * weights).sum(dim=-1)
 
 
 def cubic_surface_area(ctrl: torch.Tensor, ctrl_velocity: torch.Tensor, time_weights: torch.Tensor, order: int = 16, pieces: int = 2) -> torch.Tensor:
@@ -147,7 +143,7 @@ def affine_interpolated_controls(
     d_translation = translation[..., 1:, :] - translation[..., :-1, :]  # (..., F-1, 2)
     translation_s = translation[..., :-1, None, :] + s[..., 0] * d_translation[..., None, :]  # (..., F-1, N_t, 2)
     d_local = local[..., 1:, :, :] - local[..., :-1, :, :]  # (..., F-1, P, 2)
-    local_s = local[..., :-1, None, :, :] + s[..., None] * d_local[..., None, :, :]  # (..., F-1, N_t, P, 2)
+    local_s = local[..., :-1, None, :, :] + s * d_local[..., None, :, :]  # (..., F-1, N_t, P, 2)
 
     positions = centre + rel @ linear_s.transpose(-1, -2) + translation_s[..., None, :] + local_s
     velocities = rel @ d_linear_s.transpose(-1, -2) + d_translation[..., None, None, :] + d_local[..., None, :, :]

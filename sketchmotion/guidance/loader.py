@@ -57,6 +57,7 @@ RENAMED_HUB_IDS: Mapping[str, str] = {
 }
 """Old hub ids (lower case) and their current names; the cache is searched under both."""
 
+_KNOWN_HUB_IDS = {DEFAULT_TEXT_TO_VIDEO, DEFAULT_CLIP, DEFAULT_XCLIP, *RENAMED_HUB_IDS.values()}
 _TRUE = {"1", "on", "yes", "true"}
 _HUB_ID = re.compile(r"^(?:[A-Za-z0-9][\w.\-]*/)?[A-Za-z0-9][\w.\-]*$")
 _COMMIT = re.compile(r"^[0-9a-f]{40}$")
@@ -99,6 +100,7 @@ class Layout:
 
     kind: str
     parts: tuple[Part, ...]
+    default_id: str
 
     def part(self, name: str) -> Part:
         return next(part for part in self.parts if part.name == name)
@@ -116,6 +118,7 @@ TEXT_TO_VIDEO_LAYOUT = Layout(
         Part("tokenizer", "tokenizer", _TOKENIZER_FILES),
         Part("scheduler", "scheduler", (("scheduler_config.json",),)),
     ),
+    default_id=DEFAULT_TEXT_TO_VIDEO,
 )
 _PROCESSOR_FILES = (("preprocessor_config.json",), ("processor_config.json",))
 CLIP_LAYOUT = Layout(
@@ -125,8 +128,9 @@ CLIP_LAYOUT = Layout(
         Part("tokenizer", "", _TOKENIZER_FILES),
         Part("image_processor", "", _PROCESSOR_FILES),
     ),
+    default_id=DEFAULT_CLIP,
 )
-XCLIP_LAYOUT = dataclasses.replace(CLIP_LAYOUT, kind="X-CLIP model")
+XCLIP_LAYOUT = dataclasses.replace(CLIP_LAYOUT, kind="X-CLIP model", default_id=DEFAULT_XCLIP)
 
 _LAYOUTS = {"text-to-video": TEXT_TO_VIDEO_LAYOUT, "clip": CLIP_LAYOUT, "xclip": XCLIP_LAYOUT}
 
@@ -479,7 +483,7 @@ def resolve_model_source(
         if problems:
             raise ModelNotFoundError(
                 f"{layout.kind} folder {path} is incomplete: {'; '.join(problems)}. Copy the complete folder, or "
-                f"download one with `huggingface-cli download MODEL_ID --local-dir {path}`"
+                f"download one with `huggingface-cli download {layout.default_id} --local-dir {path}`"
             )
         return _source_from_folder(path.resolve(), name, None, False, layout)
     return _resolve_hub_id(name, revision, local_files_only, layout, prefer_fp16, option)
@@ -503,7 +507,10 @@ def _resolve_hub_id(
     for repo_id in candidates:
         try:
             folder = Path(snapshot_download(repo_id, revision=revision, cache_dir=cache, local_files_only=True))
-        except LocalEntryNotFoundError:  # includes an incomplete snapshot the hub library knows of
+        except LocalEntryNotFoundError as exc:
+            snapshot = getattr(exc, "snapshot_path", None)  # huggingface_hub's IncompleteSnapshotError
+            if snapshot and incomplete is None:
+                incomplete = (repo_id, Path(snapshot), [str(exc).split(". ")[0]])
             continue
         except (OSError, ValueError) as exc:
             raise ModelNotFoundError(f"could not read the cached {layout.kind} {repo_id}: {exc}") from exc
@@ -519,6 +526,8 @@ def _resolve_hub_id(
             reason = f"the cached copy of {repo_id} in {folder} is incomplete ({'; '.join(problems)})"
         else:
             reason = f"{where}{canonical} is not in the Hugging Face cache {cache}"
+            if "/" in name and canonical not in _KNOWN_HUB_IDS:  # "runs/model" may have meant a folder
+                reason += f" (and there is no local folder {name})"
         raise ModelNotFoundError(f"{layout.kind} {canonical} is not available offline: {reason}; {hint}")
     return _download_snapshot(candidates, canonical, revision, cache, layout, prefer_fp16, option)
 

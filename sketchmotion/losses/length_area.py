@@ -98,9 +98,10 @@ def _swept_area(points, segments, segment_stroke, num_strokes, rest, affine, ord
         rest = rest.to(points)
         nodes, weights = composite_gauss_legendre(time_order, 1, device=points.device, dtype=points.dtype)
         positions, velocities = affine_interpolated_controls(rest, rest.mean(0), affine.to(points), points, nodes)
-        per_segment = cubic_surface_area(
-            segment_control_points(positions, segments), segment_control_points(velocities, segments), weights, order, pieces
-        )
+        # (..., F-1, N_t, S, 4, 2) -> (..., F-1, S, N_t, 4, 2): time nodes next to the control points
+        ctrl = segment_control_points(positions, segments).movedim(-4, -3)
+        ctrl_velocity = segment_control_points(velocities, segments).movedim(-4, -3)
+        per_segment = cubic_surface_area(ctrl, ctrl_velocity, weights, order, pieces)
     else:
         ctrl = segment_control_points(points, segments)  # (..., F, S, 4, 2)
         per_segment = cubic_swept_area_linear(ctrl[..., :-1, :, :, :], ctrl[..., 1:, :, :, :], order, pieces)

@@ -1,19 +1,18 @@
 """Flattening strokes into fine polylines, the geometry both rasterizers draw.
 
-A cubic segment is cut into ``n`` pieces of equal parameter step. ``n`` is chosen per frame and
-per segment, vectorised, from two bounds on the control points (in output px):
+Every cubic segment is cut into ``SPANS_PER_SEGMENT`` equal parameter spans, and each span into
+``m`` pieces of equal parameter step; ``m`` is chosen per frame, segment and span, vectorised,
+from bounds on the span's own control polygon (output px), see :func:`pieces_per_span`:
 
-* chord error: a piece of parameter step ``h`` deviates from the curve by at most
-  ``h**2 / 8 * max|B''|`` and ``max|B''| <= 6 * max(|P0 - 2 P1 + P2|, |P1 - 2 P2 + P3|)``, so
-  ``n >= sqrt(0.75 * max|second difference| / tolerance)`` keeps the polyline within
-  ``tolerance`` px of the curve;
-* piece length: ``|B'| <= 3 * max|P(i+1) - P(i)|``, so ``n >= 3 * max|first difference| /
-  max_piece`` keeps every chord under ``max_piece`` px. Short pieces keep the pixel box each piece
-  is tested against small (see :mod:`sketchmotion.render.rasterizer`).
+* chord error: pieces stay within ``tolerance`` px of the curve (default 0.05 px);
+* piece length: no piece is longer than ``max_piece`` px, which bounds the pixel rows and the
+  overlapping (pixel, piece) pairs each piece costs (see :mod:`sketchmotion.render.rasterizer`).
 
-Segments whose control hull (which contains the curve) is off the image get one piece. Because
-``n`` depends only on the frame's own points, rendering frames together or one at a time gives
-the same polyline. See :mod:`sketchmotion.conventions` for coordinates.
+Spans whose control hull (which contains the curve) is off the image get one piece. The counts
+are integers computed without gradient from the frame's own points: the rendered polyline is a
+fixed linear function of the control points between count changes (so gradients are exact), and
+rendering frames together or one at a time gives the same polyline. See
+:mod:`sketchmotion.conventions` for coordinates.
 """
 
 from __future__ import annotations
@@ -23,13 +22,23 @@ from dataclasses import dataclass
 import torch
 
 from ..errors import InputError
-from ..geometry.bezier import bernstein
+from ..geometry.bezier import bernstein, bernstein_derivative
 
-DEFAULT_TOLERANCE = 0.02
-"""Default largest distance (output px) between the polyline and the true curve."""
+DEFAULT_TOLERANCE = 0.05
+"""Default largest distance (output px) between the polyline and the true curve.
 
-MAX_PIECES_PER_SEGMENT = 1024
-"""Cap on pieces per cubic: only absurd geometry (control points far outside the canvas) reaches it."""
+With a 1-px edge this moves coverage by at most ``1.5 * 0.05 = 0.075`` on a band pixel of a
+strongly curved stroke; measured against a 0.001-px polyline on 24 frames of 40 strokes the mean
+difference is below 0.001.
+"""
+
+PIECE_REACH_RATIO = 3.0
+"""Default longest piece, in units of the largest ink reach (half width + half edge).
+
+Longer pieces mean fewer pieces, but more (pixel, piece) pairs that a neighbouring piece also
+covers; 2-4 reaches measured fastest, 3 is used.
+"""
+
 
 
 @dataclass
@@ -126,24 +135,48 @@ def check_inputs(
         raise InputError(f"segment_stroke must be ({num_segments},), got {tuple(segment_stroke.shape)}")
 
 
-def pieces_per_segment(
+SPANS_PER_SEGMENT = 8
+"""Equal parameter spans each cubic is cut into before the per-span piece counts are chosen."""
+
+MAX_PIECES_PER_SPAN = 128
+"""Cap on pieces per span: only absurd geometry (control points far outside the canvas) reaches it."""
+
+
+def pieces_per_span(
     ctrl: torch.Tensor, support: torch.Tensor, size: int, tolerance: float, max_piece: float
 ) -> torch.Tensor:
-    """``(F, S)`` long number of pieces of every cubic, at least 1.
+    """``(F, S, SPANS_PER_SEGMENT)`` long number of equal-step pieces of every span, at least 1.
 
     ``ctrl: (F, S, 4, 2)`` output px (no gradient needed); ``support: (S,)`` px, how far ink reaches
     from the curve (half width + half edge); ``tolerance`` and ``max_piece`` in output px.
+
+    Span ``[t0, t1]`` (step ``h``) is the cubic with control points ``B(t0), B(t0) + h B'(t0) / 3,
+    B(t1) - h B'(t1) / 3, B(t1)``. Its pieces stay within ``tolerance`` of the curve when
+    ``m >= h sqrt(max|B''| / (8 tolerance))`` (``B''`` is linear in ``t``, so its largest norm on
+    the span is at an end), and are shorter than ``max_piece`` when ``m >= 3 * (longest edge of
+    the span's control polygon) / max_piece``.
     """
     ctrl = torch.nan_to_num(ctrl.detach(), nan=0.0, posinf=1e9, neginf=-1e9)
+    spans = SPANS_PER_SEGMENT
+    step = 1.0 / spans
+    t = torch.linspace(0.0, 1.0, spans + 1, device=ctrl.device, dtype=ctrl.dtype)
+    at = torch.einsum("nj,fsjd->fsnd", bernstein(t), ctrl)  # (F, S, spans + 1, 2)
+    speed = torch.einsum("nj,fsjd->fsnd", bernstein_derivative(t), ctrl)
     first = ctrl[..., 1:, :] - ctrl[..., :-1, :]
-    second = first[..., 1:, :] - first[..., :-1, :]
-    max_first = first.norm(dim=-1).amax(dim=-1)
-    max_second = second.norm(dim=-1).amax(dim=-1)
-    by_error = torch.sqrt(0.75 * max_second / tolerance)
-    by_length = 3.0 * max_first / max_piece
-    count = torch.ceil(torch.maximum(by_error, by_length)).clamp(1, MAX_PIECES_PER_SEGMENT)
-    lo = ctrl.amin(dim=-2) - support[:, None]
-    hi = ctrl.amax(dim=-2) + support[:, None]
+    second = first[..., 1:, :] - first[..., :-1, :]  # (F, S, 2, 2): B'' = 6 ((1 - t) D0 + t D1)
+    curvature = 6.0 * torch.einsum("n,fsd->fsnd", 1.0 - t, second[..., 0, :]) + 6.0 * torch.einsum("n,fsd->fsnd", t, second[..., 1, :])
+    curvature = curvature.norm(dim=-1)
+    by_error = step * torch.sqrt(torch.maximum(curvature[..., :-1], curvature[..., 1:]) / (8.0 * tolerance))
+    tangent_start = speed[..., :-1, :] * (step / 3.0)
+    tangent_end = speed[..., 1:, :] * (step / 3.0)
+    middle = at[..., 1:, :] - at[..., :-1, :] - tangent_start - tangent_end
+    longest_edge = torch.maximum(torch.maximum(tangent_start.norm(dim=-1), tangent_end.norm(dim=-1)), middle.norm(dim=-1))
+    by_length = 3.0 * longest_edge / max_piece
+    count = torch.ceil(torch.maximum(by_error, by_length)).clamp(1, MAX_PIECES_PER_SPAN)
+    # the span lies in the hull of its control polygon: off the image, one piece is enough
+    hull = torch.stack([at[..., :-1, :], at[..., :-1, :] + tangent_start, at[..., 1:, :] - tangent_end, at[..., 1:, :]], dim=-2)
+    lo = hull.amin(dim=-2) - support[:, None, None]
+    hi = hull.amax(dim=-2) + support[:, None, None]
     visible = (hi > 0).all(dim=-1) & (lo < size).all(dim=-1)
     return torch.where(visible, count, torch.ones_like(count)).long()
 
@@ -172,8 +205,8 @@ def sample_polyline(
         opacity: ``(S,)`` in [0, 1] or ``None`` (opaque).
         segment_stroke: ``(S,)`` long, or ``None`` to infer strokes from shared joints.
         tolerance: largest polyline-to-curve distance in output px.
-        max_piece: longest piece in output px; default: twice the largest ink reach, which
-            balances the number of pieces against the pixels tested per piece.
+        max_piece: longest piece in output px; default: ``PIECE_REACH_RATIO`` times the largest
+            ink reach, which balances the number of pieces against the pairs tested per piece.
 
     Differentiable w.r.t. ``points`` (through ``vertices``) and tensor ``widths`` (through
     ``piece_radius``); the piece counts are computed without gradient.
@@ -200,22 +233,26 @@ def sample_polyline(
     ctrl = points[:, segments, :] * scale  # (F, S, 4, 2) output px
     support = seg_radius.detach() + 0.5 * edge
     if max_piece is None:
-        max_piece = max(2.0 * float(support.max()) if num_segments else 1.0, 1.0)
-    counts = pieces_per_segment(ctrl, support, size, tolerance, max_piece).reshape(-1)  # (F*S,)
+        max_piece = max(PIECE_REACH_RATIO * float(support.max()) if num_segments else 1.0, 1.0)
+    counts = pieces_per_span(ctrl, support, size, tolerance, max_piece).reshape(-1)  # (F*S*spans,)
 
-    # vertices: n + 1 per (frame, segment), at t = i / n
-    num_fs = counts.shape[0]
-    fs_ids = torch.arange(num_fs, device=device)
-    vertex_fs = torch.repeat_interleave(fs_ids, counts + 1)
-    vertex_first = torch.cumsum(counts + 1, 0) - (counts + 1)
-    step = torch.arange(vertex_fs.shape[0], device=device) - vertex_first[vertex_fs]
-    t = step.to(dtype) / counts[vertex_fs].to(dtype)
+    # rows = (frame, segment, span), in that order; a row of m pieces has vertices at
+    # t = (span + j / m) / spans, j < m, and the last span of a segment also has t = 1
+    spans = SPANS_PER_SEGMENT
+    num_fs = num_frames * num_segments
+    rows = torch.arange(counts.shape[0], device=device)
+    span_idx = rows % spans
+    vertex_counts = counts + (span_idx == spans - 1).long()
+    vertex_row = torch.repeat_interleave(rows, vertex_counts)
+    vertex_first = torch.cumsum(vertex_counts, 0) - vertex_counts
+    local = torch.arange(vertex_row.shape[0], device=device) - vertex_first[vertex_row]
+    t = (span_idx[vertex_row].to(dtype) + local.to(dtype) / counts[vertex_row].to(dtype)) / spans
     basis = bernstein(t)  # (NV, 4)
+    vertex_fs = torch.div(vertex_row, spans, rounding_mode="floor")
     vertices = torch.einsum("vj,vjd->vd", basis, ctrl.reshape(num_fs, 4, 2)[vertex_fs])
 
-    # pieces: vertex i -> i + 1 within each (frame, segment); the vertex offset of a (frame,
-    # segment) equals its piece offset plus its ordinal
-    piece_fs = torch.repeat_interleave(fs_ids, counts)
+    # pieces: vertex i -> i + 1; every (frame, segment) before a piece added one end vertex
+    piece_fs = torch.div(torch.repeat_interleave(rows, counts), spans, rounding_mode="floor")
     piece_start = torch.arange(piece_fs.shape[0], device=device) + piece_fs
     piece_segment = piece_fs % max(num_segments, 1)
     return Polyline(

@@ -1,4 +1,4 @@
-"""Differentiable, tile-culled stroke rasterizer in pure PyTorch (CPU, CUDA and MPS alike).
+"""Differentiable, culled stroke rasterizer in pure PyTorch (CPU, CUDA and MPS alike).
 
 What it draws (see :mod:`sketchmotion.render.profile` for the edge profile):
 
@@ -14,16 +14,17 @@ What it draws (see :mod:`sketchmotion.render.profile` for the edge profile):
 
 How it stays cheap (the dense alternative is F x pixels x pieces):
 
-* each piece is tested only against the pixels of its own box grown by the ink reach
-  ``r + edge / 2`` (a ``G x G`` window, ``G`` = largest box side in px); outside that box a pixel
-  is farther than the reach, so culling is exact, not approximate;
-* pairs (pixel, piece) that carry ink are binned by (frame, stroke, 16-px tile) into a compact
-  buffer where a scatter-min keeps the nearest piece per (frame, stroke, pixel);
+* a piece inks the pixels within its reach ``r + edge / 2`` (a stadium). On each pixel row that
+  set is one interval of columns, computed in closed form, so only the (pixel, piece) pairs that
+  carry ink are ever enumerated: culling is exact, not approximate, and the work grows with ink
+  pixels (times the few pieces that overlap near each pixel), not with pixels x strokes;
+* pairs are binned into one dense buffer per (frame, stroke) over that stroke's pixel box, where
+  a scatter-min keeps the nearest piece of the stroke per pixel;
 * the forward runs without autograd; only pixels in the anti-aliasing band have a non-zero
   derivative, so the hand-written backward is a gather of the image gradient at those entries and
   a scatter-add onto the polyline vertices (and radii). Autograd carries it on from the vertices
   to the control points (a fixed Bernstein combination);
-* work is chunked over frames so the per-chunk window cells stay under ``cell_budget``.
+* work is chunked over frames so that the pairs and buffers of a chunk stay under ``pair_budget``.
 
 The cull set is recomputed from the current points on every call, without gradient.
 """
@@ -35,11 +36,8 @@ import torch
 from .polyline import DEFAULT_TOLERANCE, Polyline, sample_polyline
 from .profile import profile_with_derivatives
 
-TILE = 16
-"""Side in px of the tiles (frame, stroke, tile) that the nearest-piece buffer is organised by."""
-
-DEFAULT_CELL_BUDGET = 1 << 22
-"""Most (piece, window pixel) pairs evaluated at once (about 16 MB per float32 temporary)."""
+DEFAULT_PAIR_BUDGET = 1 << 21
+"""Most (pixel, piece) pairs, and buffer entries, handled at once (about 16 MB per int64 temporary)."""
 
 _NO_PIECE = torch.iinfo(torch.int64).max
 
@@ -55,7 +53,7 @@ def rasterize(
     opacity: torch.Tensor | None = None,
     segment_stroke: torch.Tensor | None = None,
     tolerance: float = DEFAULT_TOLERANCE,
-    cell_budget: int = DEFAULT_CELL_BUDGET,
+    pair_budget: int = DEFAULT_PAIR_BUDGET,
 ) -> torch.Tensor:
     """Render strokes to anti-aliased ink coverage, differentiably.
 
@@ -73,7 +71,7 @@ def rasterize(
         segment_stroke: ``(S,)`` long stroke of every segment; ``None`` infers strokes from shared
             joints (a segment starting on the previous segment's end point continues its stroke).
         tolerance: largest polyline-to-curve distance in output px.
-        cell_budget: most window cells evaluated at once (bounds memory; frames are chunked).
+        pair_budget: most (pixel, piece) pairs handled at once (bounds memory; frames are chunked).
 
     Returns:
         ``(F, size, size)`` coverage in [0, 1] (1 = full ink). Differentiable w.r.t. ``points``
@@ -90,10 +88,10 @@ def rasterize(
         segment_stroke=segment_stroke,
         tolerance=tolerance,
     )
-    return rasterize_polyline(poly, edge=edge, cell_budget=cell_budget)
+    return rasterize_polyline(poly, edge=edge, pair_budget=pair_budget)
 
 
-def rasterize_polyline(poly: Polyline, *, edge: float = 1.0, cell_budget: int = DEFAULT_CELL_BUDGET) -> torch.Tensor:
+def rasterize_polyline(poly: Polyline, *, edge: float = 1.0, pair_budget: int = DEFAULT_PAIR_BUDGET) -> torch.Tensor:
     """Render a :class:`~sketchmotion.render.polyline.Polyline` to ``(F, size, size)`` coverage.
 
     Differentiable w.r.t. ``poly.vertices`` and ``poly.piece_radius``.
@@ -114,7 +112,7 @@ def rasterize_polyline(poly: Polyline, *, edge: float = 1.0, cell_budget: int = 
         poly.num_strokes,
         size,
         float(edge),
-        int(cell_budget),
+        int(pair_budget),
     )
 
 
@@ -123,10 +121,10 @@ class _PolylineCoverage(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, vertices, piece_radius, piece_start, piece_frame, piece_stroke, piece_opacity,
-                num_frames, num_strokes, size, edge, cell_budget):
+                num_frames, num_strokes, size, edge, pair_budget):
         coverage, band = _forward(
             vertices.detach(), piece_radius.detach(), piece_start, piece_frame, piece_stroke,
-            piece_opacity, num_frames, num_strokes, size, edge, cell_budget,
+            piece_opacity, num_frames, num_strokes, size, edge, pair_budget,
         )
         ctx.save_for_backward(piece_start, *band)
         ctx.shapes = (vertices.shape, piece_radius.shape)
@@ -154,54 +152,55 @@ class _PolylineCoverage(torch.autograd.Function):
 
 
 def _forward(vertices, piece_radius, piece_start, piece_frame, piece_stroke, piece_opacity,
-             num_frames, num_strokes, size, edge, cell_budget):
+             num_frames, num_strokes, size, edge, pair_budget):
     """Coverage ``(F, H, W)`` and the anti-aliasing band entries the backward needs."""
     device, dtype = vertices.device, vertices.dtype
     num_pixels = size * size
-    start_xy = vertices[piece_start]
-    end_xy = vertices[piece_start + 1]
+    clear_log = torch.zeros(num_frames * num_pixels, device=device, dtype=dtype)
+    empty_band = _empty_band(device, dtype)
+    start_xy = vertices.index_select(0, piece_start)
+    end_xy = vertices.index_select(0, piece_start + 1)
     reach = piece_radius + 0.5 * edge
 
-    # pixel box of every piece grown by its reach: pixel j has its centre at j + 0.5
+    # pixel box of every piece grown by its reach (pixel j has its centre at j + 0.5)
     lo = torch.minimum(start_xy, end_xy) - reach[:, None] - 0.5
     hi = torch.maximum(start_xy, end_xy) + reach[:, None] - 0.5
     visible = (hi >= 0).all(dim=1) & (lo <= size - 1).all(dim=1) & torch.isfinite(lo).all(dim=1) & torch.isfinite(hi).all(dim=1)
     kept = torch.nonzero(visible).squeeze(1)
-    clear_log = torch.zeros(num_frames * num_pixels, device=device, dtype=dtype)
-    empty_band = _empty_band(device, dtype)
     if kept.numel() == 0:
         return clear_log.view(num_frames, size, size), empty_band
-    first = torch.ceil(lo[kept]).clamp(0, size - 1)
-    last = torch.floor(hi[kept]).clamp(0, size - 1)
-    window = int((last - first).max()) + 1  # G: every kept piece's box fits a G x G window
-    origin = first.clamp(max=size - window).long()  # (NK, 2): the window stays inside the image
+    first = torch.ceil(lo.index_select(0, kept)).clamp(0, size - 1).long()  # (N, 2) box corner
+    last = torch.floor(hi.index_select(0, kept)).clamp(0, size - 1).long()
+    spans = _row_spans(start_xy.index_select(0, kept), end_xy.index_select(0, kept), reach.index_select(0, kept), first, last, size)
+    frame_of = piece_frame.index_select(0, kept)
+    group = frame_of * num_strokes + piece_stroke.index_select(0, kept)  # (frame, stroke)
 
-    # frame chunks: pieces are sorted by frame, so a chunk is a contiguous run of kept pieces
-    frame_of = piece_frame[kept]
-    per_frame = torch.bincount(frame_of, minlength=num_frames).tolist()
-    pieces_per_chunk = max(1, cell_budget // (window * window))
-    chunks: list[tuple[int, int, int]] = []  # (first kept piece, end, first frame)
-    begin, count, frame0 = 0, 0, 0
-    for frame_idx, n in enumerate(per_frame):
-        if count and count + n > pieces_per_chunk:
-            chunks.append((begin, begin + count, frame0))
-            begin, count, frame0 = begin + count, 0, frame_idx
-        count += n
-    chunks.append((begin, begin + count, frame0))
+    # every (frame, stroke) gets a dense buffer over the union of its pieces' boxes
+    num_groups = num_frames * num_strokes
+    box_lo = torch.full((num_groups, 2), size, dtype=torch.long, device=device)
+    box_lo.scatter_reduce_(0, group[:, None].expand(-1, 2), first, reduce="amin")
+    box_hi = torch.full((num_groups, 2), -1, dtype=torch.long, device=device)
+    box_hi.scatter_reduce_(0, group[:, None].expand(-1, 2), last, reduce="amax")
+    box_size = (box_hi - box_lo + 1).clamp_min(0)
+    box_area = box_size[:, 0] * box_size[:, 1]
+
+    # frame chunks bounded by pairs and buffer entries; pieces are sorted by frame
+    frame_pieces = torch.bincount(frame_of, minlength=num_frames)
+    frame_pairs = torch.zeros(num_frames, dtype=torch.long, device=device).index_add_(0, frame_of, spans["count"].sum(dim=1))
+    frame_area = box_area.view(num_frames, num_strokes).sum(dim=1)
+    chunks = _frame_chunks(frame_pieces.tolist(), frame_pairs.tolist(), frame_area.tolist(), pair_budget)
 
     bands = []
-    for chunk_begin, chunk_end, chunk_frame in chunks:
-        if chunk_end == chunk_begin:
-            continue
-        sel = kept[chunk_begin:chunk_end]
-        winner_piece, winner_xy = _nearest_pieces(
-            start_xy[sel], end_xy[sel], reach[sel], origin[chunk_begin:chunk_end],
-            (frame_of[chunk_begin:chunk_end] - chunk_frame) * num_strokes + piece_stroke[sel],
-            window, size,
+    for chunk_begin, chunk_end, frame_begin, frame_end in chunks:
+        groups = slice(frame_begin * num_strokes, frame_end * num_strokes)
+        winner, pixel_x, pixel_y = _nearest_pieces(
+            {key: value[chunk_begin:chunk_end] for key, value in spans.items()},
+            first[chunk_begin:chunk_end], group[chunk_begin:chunk_end] - frame_begin * num_strokes,
+            box_lo[groups], box_size[groups],
         )
-        piece = sel[winner_piece]
-        band = _shade(vertices, piece_start, piece, winner_xy, piece_radius, piece_opacity, edge)
-        pixel = piece_frame[piece] * num_pixels + winner_xy[:, 1] * size + winner_xy[:, 0]
+        piece = kept[chunk_begin:chunk_end].index_select(0, winner)
+        band = _shade(vertices, piece_start, piece, pixel_x, pixel_y, piece_radius, piece_opacity, edge)
+        pixel = piece_frame.index_select(0, piece) * num_pixels + pixel_y * size + pixel_x
         clear_log.index_add_(0, pixel, torch.log(band["clear"]))
         bands.append((pixel, piece, band))
 
@@ -211,16 +210,16 @@ def _forward(vertices, piece_radius, piece_start, piece_frame, piece_stroke, pie
         return coverage, empty_band
     pixel = torch.cat([b[0] for b in bands])
     piece = torch.cat([b[1] for b in bands])
-    band = {key: torch.cat([b[2][key] for b in bands]) for key in ("clear", "alpha_scale", "dcdd", "dcdr", "t", "normal")}
-    in_band = (band["dcdd"] != 0) | (band["dcdr"] != 0)
-    idx = torch.nonzero(in_band).squeeze(1)
-    pixel, piece = pixel[idx], piece[idx]
-    # d ink / d coverage_k = opacity_k * prod_{j != k} (1 - a_j) = opacity_k * T / (1 - a_k);
-    # in the band 1 - a_k > 0, and clearance is computed without cancellation
-    own_clear = band["clear"][idx]
-    others = torch.where(own_clear > 0, clear[pixel] / own_clear.clamp_min(torch.finfo(dtype).tiny), torch.zeros_like(own_clear))
-    scale = others * band["alpha_scale"][idx]
-    return coverage, (pixel, piece, scale * band["dcdd"][idx], scale * band["dcdr"][idx], band["t"][idx], band["normal"][idx])
+    band = {key: torch.cat([b[2][key] for b in bands]) for key in bands[0][2]}
+    idx = torch.nonzero((band["dcdd"] != 0) | (band["dcdr"] != 0)).squeeze(1)
+    pixel, piece = pixel.index_select(0, idx), piece.index_select(0, idx)
+    band = {key: value.index_select(0, idx) for key, value in band.items()}
+    # d ink / d coverage_k = opacity_k * prod_{j != k} (1 - a_k) = opacity_k * T / (1 - a_k); in
+    # the band 1 - a_k > 0, and the clearance is computed without cancellation
+    own_clear = band["clear"]
+    others = torch.where(own_clear > 0, clear.index_select(0, pixel) / own_clear.clamp_min(torch.finfo(dtype).tiny), torch.zeros_like(own_clear))
+    scale = others * band["opacity"]
+    return coverage, (pixel, piece, scale * band["dcdd"], scale * band["dcdr"], band["t"], torch.stack([band["normal_x"], band["normal_y"]], dim=1))
 
 
 def _empty_band(device, dtype):
@@ -229,72 +228,176 @@ def _empty_band(device, dtype):
     return long, long, flt, flt, flt, torch.zeros(0, 2, dtype=dtype, device=device)
 
 
-def _nearest_pieces(start_xy, end_xy, reach, origin, group, window, size):
+def _frame_chunks(frame_pieces: list[int], frame_pairs: list[int], frame_area: list[int], budget: int):
+    """Runs of whole frames whose pairs and buffer entries stay under ``budget`` (at least one frame).
+
+    Returns ``[(first piece, end piece, first frame, end frame), ...]`` over the frame-sorted pieces,
+    skipping runs without pieces.
+    """
+    chunks = []
+    piece_begin = piece_end = 0
+    frame_begin = 0
+    pairs = area = 0
+    for frame_idx, (pieces, frame_pair, frame_box) in enumerate(zip(frame_pieces, frame_pairs, frame_area)):
+        if frame_idx > frame_begin and (pairs + frame_pair > budget or area + frame_box > budget):
+            if piece_end > piece_begin:
+                chunks.append((piece_begin, piece_end, frame_begin, frame_idx))
+            piece_begin, frame_begin, pairs, area = piece_end, frame_idx, 0, 0
+        piece_end += pieces
+        pairs += frame_pair
+        area += frame_box
+    if piece_end > piece_begin:
+        chunks.append((piece_begin, piece_end, frame_begin, len(frame_pieces)))
+    return chunks
+
+
+def _row_spans(start_xy, end_xy, reach, first, last, size):
+    """Per piece and pixel row, the columns whose centres lie within ``reach`` of the piece.
+
+    ``start_xy, end_xy: (N, 2)`` output px; ``reach: (N,)`` px; ``first, last: (N, 2)`` long, the
+    piece's pixel box. The ink region of a piece is a stadium (convex), so each row of it is one
+    interval: the union of the row's intervals in the two end discs and in the rectangle around the
+    segment. Returns ``(N, G)`` tensors (``G`` = tallest box, row ``r`` is pixel row
+    ``first_y + r``): ``count`` (0 for empty rows), ``col`` (first column), ``along`` and
+    ``across`` (the pixel at ``col`` in the piece's frame: distance along the piece from its
+    start, signed distance from its line), plus ``(N, 1)`` ``dir_x``, ``dir_y``, ``length``.
+    """
+    dtype = start_xy.dtype
+    tall = max(int((last[:, 1] - first[:, 1]).max()) + 1, 1)
+    rows = torch.arange(tall, device=start_xy.device)
+    ax, ay = start_xy[:, 0:1], start_xy[:, 1:2]
+    bx, by = end_xy[:, 0:1], end_xy[:, 1:2]
+    radius = reach[:, None]
+    ux, uy = bx - ax, by - ay
+    length = torch.sqrt(ux * ux + uy * uy)
+    degenerate = length < 1e-9
+    inv_length = torch.where(degenerate, torch.zeros_like(length), 1.0 / length.clamp_min(1e-9))
+    dir_x = torch.where(degenerate, torch.ones_like(length), ux * inv_length)
+    dir_y = uy * inv_length
+    row_y = first[:, 1:2] + rows  # (N, G) pixel row
+    in_box = row_y <= last[:, 1:2]
+    centre_y = row_y.to(dtype) + 0.5
+    inf = torch.full_like(centre_y, float("inf"))
+
+    def disc(cx, cy):
+        half2 = radius * radius - (centre_y - cy) ** 2
+        half = torch.sqrt(half2.clamp_min(0.0))
+        inside = half2 > 0
+        return torch.where(inside, cx - half, inf), torch.where(inside, cx + half, -inf)
+
+    left_a, right_a = disc(ax, ay)
+    left_b, right_b = disc(bx, by)
+    # rectangle: 0 <= (x - ax) dir_x + dy dir_y <= length and |(x - ax) dir_y - dy dir_x| < radius
+    dy = centre_y - ay
+    along0 = dy * dir_y
+    across0 = dy * dir_x
+
+    def slab(coef, low, high):
+        # {x : low < (x - ax) * coef < high}; all x or none when coef is 0
+        safe = torch.where(coef.abs() > 1e-12, coef, torch.ones_like(coef))
+        t1, t2 = low / safe, high / safe
+        lo_x, hi_x = torch.minimum(t1, t2) + ax, torch.maximum(t1, t2) + ax
+        flat = (coef.abs() <= 1e-12).expand_as(lo_x)
+        holds = (low < 0) & (high > 0)
+        lo_x = torch.where(flat, torch.where(holds, -inf, inf), lo_x)
+        hi_x = torch.where(flat, torch.where(holds, inf, -inf), hi_x)
+        return lo_x, hi_x
+
+    lo1, hi1 = slab(dir_x, -along0, length - along0)
+    lo2, hi2 = slab(dir_y, across0 - radius, across0 + radius)
+    left_r, right_r = torch.maximum(lo1, lo2), torch.minimum(hi1, hi2)
+    empty_r = left_r >= right_r
+    left_r = torch.where(empty_r, inf, left_r)
+    right_r = torch.where(empty_r, -inf, right_r)
+    left = torch.minimum(torch.minimum(left_a, left_b), left_r)
+    right = torch.maximum(torch.maximum(right_a, right_b), right_r)
+    col_first = torch.ceil((left - 0.5).clamp(-1.0, float(size))).long().clamp_min(0)
+    col_last = torch.floor((right - 0.5).clamp(-1.0, float(size))).long().clamp_max(size - 1)
+    count = torch.where(in_box, (col_last - col_first + 1).clamp_min(0), torch.zeros_like(col_first))
+    offset_x = col_first.to(dtype) + 0.5 - ax
+    return {
+        "count": count,
+        "col": col_first,
+        "along": offset_x * dir_x + along0,
+        "across": offset_x * dir_y - across0,
+        "dir_x": dir_x,
+        "dir_y": dir_y,
+        "length": length,
+    }
+
+
+_LOW_32 = (1 << 32) - 1
+
+
+def _nearest_pieces(spans, first, group, box_lo, box_size):
     """For every (group, pixel) with ink, the nearest piece of that group.
 
-    ``start_xy, end_xy: (N, 2)`` piece end points, output px; ``reach: (N,)`` px; ``origin: (N, 2)``
-    long top-left pixel of each piece's window; ``group: (N,)`` long, (frame, stroke) id in the
-    chunk. Returns ``(winner (M,) long index into the N pieces, pixel (M, 2) long column, row)``,
-    one row per (group, pixel) within reach of the group's polyline.
+    ``spans``: :func:`_row_spans` of ``N`` pieces; ``first: (N, 2)`` long pixel box corners;
+    ``group: (N,)`` long (frame, stroke) id within the chunk; ``box_lo, box_size: (num_groups, 2)``
+    long, the pixel box of every group. Returns ``(winner, x, y)``, three ``(M,)`` long tensors,
+    one row per (group, pixel) within reach of the group's polyline: its nearest piece (index
+    into the N pieces) and the pixel's column and row.
     """
-    device, dtype = start_xy.device, start_xy.dtype
-    num = start_xy.shape[0]
-    offsets = torch.arange(window, device=device, dtype=dtype) + 0.5
-    # pixel centre minus piece start, per window column (x) and row (y): (N, G) each
-    wx = (origin[:, 0].to(dtype) - start_xy[:, 0])[:, None] + offsets
-    wy = (origin[:, 1].to(dtype) - start_xy[:, 1])[:, None] + offsets
-    ux = end_xy[:, 0] - start_xy[:, 0]
-    uy = end_xy[:, 1] - start_xy[:, 1]
-    inv_len2 = 1.0 / (ux * ux + uy * uy).clamp_min(1e-12)
-    # nearest-point parameter t in [0, 1] over the window (N, G rows, G columns)
-    t = ((wx * (ux * inv_len2)[:, None])[:, None, :] + (wy * (uy * inv_len2)[:, None])[:, :, None]).clamp_(0.0, 1.0)
-    ex = wx[:, None, :] - t * ux[:, None, None]
-    ey = wy[:, :, None] - t * uy[:, None, None]
-    del t
-    dist2 = ex.mul_(ex).add_(ey.mul_(ey))
-    del ey
-    hit = torch.nonzero((dist2 < (reach * reach)[:, None, None]).view(-1)).squeeze(1)
-    dist2 = dist2.view(-1)[hit]
-    cells = window * window
-    piece = torch.div(hit, cells, rounding_mode="floor")
-    cell = hit - piece * cells
-    row = torch.div(cell, window, rounding_mode="floor")
-    col = cell - row * window
-    x = origin[piece, 0] + col
-    y = origin[piece, 1] + row
-    # compact (group, tile) slots, then a scatter-min of the distance per (group, pixel)
-    tiles_x = (size + TILE - 1) // TILE
-    num_tiles = tiles_x * tiles_x
-    tile_key = group[piece] * num_tiles + torch.div(y, TILE, rounding_mode="floor") * tiles_x + torch.div(x, TILE, rounding_mode="floor")
-    num_groups = int(group.max()) + 1
-    used = torch.zeros(num_groups * num_tiles, dtype=torch.bool, device=device)
-    used[tile_key] = True
-    slot_of_tile = torch.cumsum(used, 0) - 1
-    slot = slot_of_tile[tile_key] * (TILE * TILE) + torch.remainder(y, TILE) * TILE + torch.remainder(x, TILE)
-    num_slots = int(slot_of_tile[-1]) + 1
-    # key = (float32 bits of distance^2, hit index): its minimum names the nearest piece, ties
-    # broken by index; non-negative floats order like their bit patterns
-    bits = dist2.float().view(torch.int32).long()
-    key = (bits << 32) | torch.arange(hit.shape[0], device=device)
-    best = torch.full((num_slots * TILE * TILE,), _NO_PIECE, dtype=torch.long, device=device)
+    device = first.device
+    num, tall = spans["count"].shape
+    count = spans["count"].reshape(-1)
+    total = int(count.sum())
+    row_id = torch.repeat_interleave(torch.arange(num * tall, device=device), count, output_size=total)
+    step = torch.arange(total, device=device) - (torch.cumsum(count, 0) - count).index_select(0, row_id)
+
+    # buffer slot of a span's first pixel: the group buffers are concatenated, row-major
+    box_area = box_size[:, 0] * box_size[:, 1]
+    box_base = torch.cumsum(box_area, 0) - box_area
+    width = box_size.index_select(0, group)[:, 0:1]
+    rows = torch.arange(tall, device=device)
+    corner = box_base.index_select(0, group)[:, None] - box_lo.index_select(0, group)[:, 0:1]
+    slot0 = corner + (first[:, 1:2] + rows - box_lo.index_select(0, group)[:, 1:2]) * width + spans["col"]
+    slot = slot0.reshape(-1).index_select(0, row_id) + step
+
+    # distance^2 to the piece for every pair: along/across move by dir_x/dir_y per column
+    step_f = step.to(spans["along"].dtype)
+    piece_of_row = torch.arange(num, device=device).repeat_interleave(tall).index_select(0, row_id)
+    along = spans["along"].reshape(-1).index_select(0, row_id).addcmul_(step_f, spans["dir_x"][:, 0].index_select(0, piece_of_row))
+    across = spans["across"].reshape(-1).index_select(0, row_id).addcmul_(step_f, spans["dir_y"][:, 0].index_select(0, piece_of_row))
+    beyond = along - along.clamp_min(0.0).minimum(spans["length"][:, 0].index_select(0, piece_of_row))
+    dist2 = across.mul_(across).addcmul_(beyond, beyond)
+
+    # key = (float32 bits of distance^2, pair index): non-negative floats order like their bit
+    # patterns, so the smallest key per slot names the nearest piece (ties broken by index)
+    key = dist2.float().view(torch.int32).long().bitwise_left_shift_(32)
+    key.bitwise_or_(torch.arange(total, device=device))
+    best = torch.full((int(box_area.sum()),), _NO_PIECE, dtype=torch.long, device=device)
     best.scatter_reduce_(0, slot, key, reduce="amin")
-    win = torch.nonzero(best[slot] == key).squeeze(1)
-    return piece[win], torch.stack([x[win], y[win]], dim=1)
+    won = torch.nonzero(best.index_select(0, slot) == key).squeeze(1)
+    winner = piece_of_row.index_select(0, won)
+    won_row = row_id.index_select(0, won)
+    x = spans["col"].reshape(-1).index_select(0, won_row) + step.index_select(0, won)
+    y = first[:, 1].index_select(0, winner) + won_row - winner * tall
+    return winner, x, y
 
 
-def _shade(vertices, piece_start, piece, pixel_xy, piece_radius, piece_opacity, edge):
-    """Exact distance, coverage and derivatives for the chosen (pixel, piece) pairs."""
+def _shade(vertices, piece_start, piece, pixel_x, pixel_y, piece_radius, piece_opacity, edge):
+    """Exact distance, coverage and derivatives for the chosen (pixel, piece) pairs, as 1-D tensors."""
     dtype = vertices.dtype
-    a = vertices[piece_start[piece]]
-    b = vertices[piece_start[piece] + 1]
-    p = pixel_xy.to(dtype) + 0.5
-    u = b - a
-    w = p - a
-    t = ((w * u).sum(dim=1) / (u * u).sum(dim=1).clamp_min(1e-12)).clamp(0.0, 1.0)
-    e = w - t[:, None] * u
-    dist = e.norm(dim=1)
-    normal = e / dist.clamp_min(1e-12)[:, None]
-    opacity = piece_opacity[piece]
-    coverage, clearance, dcdd, dcdr = profile_with_derivatives(dist, piece_radius[piece], edge)
-    clear = (1.0 - opacity) + opacity * clearance  # 1 - a_k
-    return {"clear": clear, "alpha_scale": opacity, "dcdd": dcdd, "dcdr": dcdr, "t": t, "normal": normal}
+    first_vertex = piece_start.index_select(0, piece)
+    a = vertices.index_select(0, first_vertex)
+    b = vertices.index_select(0, first_vertex + 1)
+    ux, uy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    wx = pixel_x.to(dtype) + (0.5 - a[:, 0])
+    wy = pixel_y.to(dtype) + (0.5 - a[:, 1])
+    t = ((wx * ux + wy * uy) / (ux * ux + uy * uy).clamp_min(1e-12)).clamp_(0.0, 1.0)
+    ex = wx - t * ux
+    ey = wy - t * uy
+    dist = torch.sqrt(ex * ex + ey * ey)
+    inv = 1.0 / dist.clamp_min(1e-12)
+    opacity = piece_opacity.index_select(0, piece)
+    _, clearance, dcdd, dcdr = profile_with_derivatives(dist, piece_radius.index_select(0, piece), edge)
+    return {
+        "clear": (1.0 - opacity) + opacity * clearance,  # 1 - a_k
+        "opacity": opacity,
+        "dcdd": dcdd,
+        "dcdr": dcdr,
+        "t": t,
+        "normal_x": ex * inv,
+        "normal_y": ey * inv,
+    }

@@ -30,9 +30,10 @@ def _fmt(value: float) -> str:
 def mesh_picture_svg(sketch, triangles: torch.Tensor | None = None, show_mesh: bool = True) -> str:
     """SVG text, in canvas px, of the sketch with its control points and Delaunay triangulation.
 
-    Layers, bottom to top: white background, mesh edges (thin blue), strokes (their own colour,
-    width and opacity), handle lines (grey, from each handle to its anchor), anchors (filled
-    red squares: points the curve passes through), handles (hollow blue circles).
+    Layers, bottom to top: white background, mesh edges (thin blue), strokes (their own colour
+    and width, at 60 % opacity so the points stay readable), handle lines (grey, from each handle
+    to its anchor), anchors (filled red squares: points the curve passes through), handles
+    (hollow blue circles: points that only pull the curve).
 
     Args:
         sketch: the :class:`~sketchmotion.svg.sketch.Sketch`.

@@ -75,7 +75,10 @@ class _Scanner:
         if match is None:
             raise ValueError(f"expected a number at character {self.pos}")
         self.pos = match.end()
-        return float(match.group())
+        value = float(match.group())
+        if not math.isfinite(value):
+            raise SVGError(f"path data has a number too large to represent ({match.group()}: infinite)")
+        return value
 
     def flag(self) -> bool:
         self.skip()

@@ -18,7 +18,8 @@ How it becomes a sketch:
 * stroke widths are scaled by the element's transform (by ``sqrt|det|``, exact for uniform
   scales): ``style.source_width`` in root user units, ``style.width`` in canvas px;
 * a filled shape without a stroke is drawn as an outline in its fill colour, of width
-  :data:`FILL_OUTLINE_WIDTH_PX` canvas px (the fill itself is never drawn: strokes only).
+  :data:`FILL_OUTLINE_WIDTH_PX` canvas px (the fill itself is never drawn: strokes only), except
+  white fills (backgrounds, highlights), which are skipped; a shape with both keeps its stroke.
 
 What is skipped, with a warning in ``Sketch.warnings``: ``display:none``, ``visibility:hidden``,
 ``<defs>``/``<symbol>`` content not drawn through ``<use>``, ``<text>``, ``<image>``,
@@ -34,17 +35,17 @@ import math
 import os
 import re
 import warnings
-import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
-from xml.etree.ElementTree import Element, ParseError
+from xml.etree.ElementTree import Element
 
 import numpy as np
 import torch
 
 from ..errors import ConfigError, SVGError
 from .curves import EllipticalArc, cubic_bounds, line_to_cubic, pieces_for_length, subdivide_cubics
+from .document import MAX_FILE_BYTES, parse_svg_root, read_svg_bytes, split_tag
 from .pathdata import PathDataError, Primitive, Subpath, parse_path_data, parse_points
 from .sketch import Sketch, Stroke, StrokeStyle, fit_mapping
 from .style import (
@@ -60,11 +61,8 @@ from .style import (
     root_style,
 )
 
-SVG_NAMESPACE = "http://www.w3.org/2000/svg"
 XLINK_HREF = "{http://www.w3.org/1999/xlink}href"
 
-MAX_FILE_BYTES = 50 * 1024 * 1024
-"""Files (or decompressed ``.svgz``) larger than this are refused."""
 MAX_SEGMENTS = 200_000
 """More cubic segments than this (after arc splitting and subdivision) are refused."""
 MAX_COORDINATE = 1e9
@@ -82,7 +80,11 @@ DEFAULT_VIEWPORT = (300.0, 150.0)
 
 _GROUPS = {"g", "a"}
 _SHAPES = {"path", "line", "polyline", "polygon", "rect", "circle", "ellipse"}
-_SILENT = {"title", "desc", "metadata", "style", "script", "linearGradient", "radialGradient", "filter", "font", "font-face", "color-profile", "view", "cursor", "animate", "animateTransform", "animateMotion", "set", "discard"}
+# Not drawn and nothing to report: metadata, paint servers, animation elements, ...
+_SILENT = {
+    "title", "desc", "metadata", "style", "script", "linearGradient", "radialGradient", "filter", "font",
+    "font-face", "color-profile", "view", "cursor", "animate", "animateTransform", "animateMotion", "set", "discard",
+}
 _CONTAINERS_NOT_DRAWN = {
     "defs": "drawn only through <use>",
     "symbol": "drawn only through <use>",
@@ -98,14 +100,6 @@ _LEAVES_NOT_DRAWN = {
 }
 _LINECAPS = {"butt", "round", "square"}
 _LINEJOINS = {"miter": "miter", "round": "round", "bevel": "bevel", "miter-clip": "miter", "arcs": "miter"}
-_BINARY_SIGNATURES = {
-    b"\x89PNG": "a PNG image",
-    b"\xff\xd8\xff": "a JPEG image",
-    b"GIF8": "a GIF image",
-    b"%PDF": "a PDF document",
-    b"PK\x03\x04": "a ZIP archive",
-    b"RIFF": "a RIFF (WebP/AVI/WAV) file",
-}
 _NUMBER_TEXT_RE = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 _NON_FINITE_WORD_RE = re.compile(r"\b(nan|inf|infinity)\b", re.IGNORECASE)
 
@@ -159,71 +153,6 @@ def sketch_from_svg(
     return reader.build(int(canvas_size), margin, max_segment_length, source)
 
 
-def read_svg_bytes(path: str | os.PathLike) -> bytes:
-    """The bytes of an SVG file after the file-level checks (exists, regular, size, gzip).
-
-    Raises :class:`SVGError` with a one-line reason.
-    """
-    file = Path(path)
-    try:
-        info = file.stat()
-    except FileNotFoundError:
-        raise SVGError(f"file not found: {file}") from None
-    except OSError as exc:
-        raise SVGError(f"cannot read {file}: {exc.strerror or exc}") from None
-    if file.is_dir():
-        raise SVGError(f"{file} is a folder, not an SVG file")
-    if not file.is_file():
-        raise SVGError(f"{file} is not a regular file")
-    if info.st_size > MAX_FILE_BYTES:
-        raise SVGError(f"{file.name} is too large ({info.st_size / 2**20:.0f} MB; the limit is {MAX_FILE_BYTES // 2**20} MB)")
-    try:
-        data = file.read_bytes()
-    except OSError as exc:
-        raise SVGError(f"cannot read {file}: {exc.strerror or exc}") from None
-    if data[:2] == b"\x1f\x8b":
-        data = _gunzip(data, file.name)
-    return data
-
-
-def parse_svg_root(data: bytes, name: str = "the SVG") -> Element:
-    """Safely parse SVG bytes (defusedxml) and return the root ``<svg>`` element.
-
-    Entity declarations are allowed only in the small, flat form editors write (Illustrator
-    declares namespaces as entities); entities that reference other entities, parameter and
-    external entities are refused as expansion bombs.
-    """
-    _check_text_like(data, name)
-    import defusedxml.ElementTree as safe_tree
-    from defusedxml import DTDForbidden, EntitiesForbidden, ExternalReferenceForbidden
-
-    def parse(allow_entities: bool) -> Element:
-        return safe_tree.fromstring(data, forbid_dtd=False, forbid_entities=not allow_entities, forbid_external=True)
-
-    try:
-        try:
-            root = parse(allow_entities=False)
-        except EntitiesForbidden:
-            _check_entities(data, name)
-            root = parse(allow_entities=True)
-    except ExternalReferenceForbidden:
-        raise SVGError(f"{name} refers to external entities, which are not loaded (unsafe)") from None
-    except (DTDForbidden, EntitiesForbidden) as exc:
-        raise SVGError(f"{name}: refused unsafe entity declarations ({exc})") from None
-    except ParseError as exc:
-        message = str(exc)
-        if "amplification" in message or "recursive entity" in message:
-            raise SVGError(f"{name}: refused an entity-expansion bomb ({message})") from None
-        raise SVGError(f"{name} is not well-formed XML ({message})") from None
-    except RecursionError:
-        raise SVGError(f"{name} nests elements too deeply to read") from None
-    namespace, local = _split_tag(root.tag)
-    if local != "svg" or namespace not in ("", SVG_NAMESPACE):
-        shown = local if not namespace else f"{local} in namespace {namespace}"
-        raise SVGError(f"{name} is XML but not SVG (the root element is <{shown}>, not <svg>)")
-    return root
-
-
 # ------------------------------------------------------------------------------------------ file checks
 def _check_options(canvas_size: int, max_segment_length: float | None, margin: float) -> None:
     if isinstance(canvas_size, bool) or not isinstance(canvas_size, (int, np.integer)) or not 8 <= int(canvas_size) <= 16384:
@@ -232,66 +161,6 @@ def _check_options(canvas_size: int, max_segment_length: float | None, margin: f
         raise ConfigError(f"max_segment_length must be a positive number of canvas px, got {max_segment_length!r}")
     if not (0.0 <= margin < 0.5):
         raise ConfigError(f"margin must be in [0, 0.5), got {margin!r}")
-
-
-def _gunzip(data: bytes, name: str) -> bytes:
-    inflater = zlib.decompressobj(16 + zlib.MAX_WBITS)
-    try:
-        out = inflater.decompress(data, MAX_FILE_BYTES + 1)
-    except zlib.error as exc:
-        raise SVGError(f"{name} is a damaged gzip file ({exc})") from None
-    if len(out) > MAX_FILE_BYTES or inflater.unconsumed_tail:
-        raise SVGError(f"{name} decompresses to more than {MAX_FILE_BYTES // 2**20} MB; refused")
-    return out
-
-
-def _check_text_like(data: bytes, name: str) -> None:
-    if not data.strip():
-        raise SVGError(f"{name} is empty")
-    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):  # UTF-16 with a byte-order mark: expat reads it
-        return
-    for signature, kind in _BINARY_SIGNATURES.items():
-        if data.startswith(signature):
-            raise SVGError(f"{name} is {kind}, not an SVG file")
-    head = data[:8192]
-    controls = sum(1 for byte in head if byte < 9 or 13 < byte < 32)
-    if b"\x00" in head or controls > len(head) // 100:
-        raise SVGError(f"{name} is a binary file, not an SVG file")
-    text = data.lstrip()
-    if text.startswith(b"\xef\xbb\xbf"):
-        text = text[3:].lstrip()
-    if not text.startswith(b"<"):
-        raise SVGError(f"{name} is not XML (it does not start with '<')")
-
-
-_ENTITY_RE = re.compile(r"<!ENTITY\s+(%\s*)?([^\s\"'>]+)\s+(\"[^\"]*\"|'[^']*'|[^>]*)>", re.IGNORECASE)
-
-
-def _check_entities(data: bytes, name: str) -> None:
-    """Refuse entity declarations other than a few flat ones (the classic bombs nest them)."""
-    text = data.decode("utf-8", errors="replace")
-    total = 0
-    declarations = _ENTITY_RE.findall(text)
-    for percent, entity, value in declarations:
-        if percent:
-            raise SVGError(f"{name}: refused parameter entities (possible entity-expansion bomb)")
-        if not value[:1] in ("'", '"'):
-            raise SVGError(f"{name} refers to external entities, which are not loaded (unsafe)")
-        body = value[1:-1]
-        if "&" in body or "%" in body:
-            raise SVGError(f"{name}: refused an entity-expansion bomb (entity {entity!r} references other entities)")
-        total += len(body)
-    if len(declarations) > 100 or total > 4096:
-        raise SVGError(f"{name}: refused {len(declarations)} entity declarations of {total} characters (possible entity-expansion bomb)")
-
-
-def _split_tag(tag: object) -> tuple[str, str]:
-    if not isinstance(tag, str):  # comments and processing instructions
-        return "#", ""
-    if tag.startswith("{"):
-        namespace, local = tag[1:].split("}", 1)
-        return namespace, local
-    return "", tag
 
 
 # ------------------------------------------------------------------------------------------ affine helpers
@@ -363,7 +232,7 @@ class _DocumentReader:
     def __init__(self, root: Element, name: str) -> None:
         self.root = root
         self.name = name
-        self.namespace = _split_tag(root.tag)[0]
+        self.namespace = split_tag(root.tag)[0]
         self.notes: dict[str, int] = {}
         self.raws: list[_RawStroke] = []
         self.visits = 0
@@ -400,7 +269,7 @@ class _DocumentReader:
 
     def local(self, element: Element) -> str | None:
         """The element's SVG tag name, or ``None`` for foreign-namespace elements, comments, ..."""
-        namespace, local = _split_tag(element.tag)
+        namespace, local = split_tag(element.tag)
         if namespace == "#" or namespace != self.namespace:
             return None
         return local
@@ -480,6 +349,7 @@ class _DocumentReader:
                     self.note(f"preserveAspectRatio={par!r} of the root is not kept when writing back")
         else:
             viewport = (self.width_px or DEFAULT_VIEWPORT[0], self.height_px or DEFAULT_VIEWPORT[1])
+        self.check_expanded_size()
         style = self.computed_style(root, root_style())
         if style["display"] == "none":
             self.note("the root <svg> has display:none")
@@ -488,6 +358,41 @@ class _DocumentReader:
         self.note_ignored_effects(root, style)
         for child in root:
             self.visit(child, context)
+
+    def check_expanded_size(self) -> None:
+        """Refuse, before drawing anything, documents whose ``<use>`` expansion is absurd or too deep.
+
+        Each element counts once per time it would be drawn (a ``<use>`` adds its target's count),
+        so exponential ``<use>`` bombs are caught at once instead of after a million visits.
+        """
+        memo: dict[int, int] = {}
+        active: set[int] = set()
+
+        def expanded(element: Element, depth: int) -> int:
+            if depth > MAX_DEPTH:
+                raise SVGError(f"{self.name} nests elements more than {MAX_DEPTH} deep; refused")
+            key = id(element)
+            if key in memo:
+                return memo[key]
+            if key in active:  # a <use> cycle: skipped (with a warning) while drawing
+                return 0
+            active.add(key)
+            total = 1 + sum(expanded(child, depth + 1) for child in element)
+            if self.local(element) == "use":
+                href = element.get("href") or element.get(XLINK_HREF) or ""
+                target = self.ids.get(href[1:]) if href.startswith("#") else None
+                if target is not None:
+                    total += expanded(target, depth + 1)
+            active.discard(key)
+            if total > MAX_ELEMENT_VISITS:
+                raise SVGError(f"{self.name} expands to more than {MAX_ELEMENT_VISITS} elements (a <use> bomb?); refused")
+            memo[key] = total
+            return total
+
+        try:
+            expanded(self.root, 0)
+        except RecursionError:
+            raise SVGError(f"{self.name} nests elements too deeply to read") from None
 
     def parse_view_box(self, element: Element) -> tuple[float, float, float, float] | None:
         text = element.get("viewBox")
@@ -750,7 +655,13 @@ class _DocumentReader:
                 self.note(stroke_note)
             if style["stroke-dasharray"].strip() not in ("none", "", "0"):
                 self.note("stroke-dasharray ignored: dashed strokes are drawn solid")
-        elif has_fill:
+        elif has_fill and any(_encloses_area(sub) for sub in subpaths):
+            if _near_white(fill.color):
+                # A white fill is a background or a highlight: as an outline it would be invisible
+                # on white, yet it would count in the fitted bounds and be drawn as ink by the rasterizer.
+                self.note(f"skipped white-filled <{tag}> without stroke (a background or highlight)")
+                return
+            subpaths = [sub for sub in subpaths if _encloses_area(sub)]
             color, alpha = fill.color, fill_alpha * context.opacity
             source_width = None
             linecap = linejoin = "round"
@@ -771,7 +682,10 @@ class _DocumentReader:
             if self.segment_count > MAX_SEGMENTS:
                 raise SVGError(f"{self.name} has more than {MAX_SEGMENTS} segments; refused")
             self.raws.append(
-                _RawStroke(subpath.segments, context.matrix, subpath.closed, color, min(alpha, 1.0), source_width, linecap, linejoin, label, subpath_idx)
+                _RawStroke(
+                    subpath.segments, context.matrix, subpath.closed, color, min(alpha, 1.0), source_width,
+                    linecap, linejoin, label, subpath_idx,
+                )
             )
 
     def _root_viewport_scale(self) -> np.ndarray:
@@ -814,7 +728,7 @@ class _DocumentReader:
         strokes: list[Stroke] = []
         base = 0
         segment_start = 0
-        for raw, ctrl in zip(self.raws, stroke_ctrl):
+        for raw, ctrl in zip(self.raws, stroke_ctrl, strict=True):
             num_segments = ctrl.shape[0]
             points = np.concatenate([ctrl[:1, 0], ctrl[:, 1:].reshape(-1, 2)])  # (3n + 1, 2): joints once
             rows = base + 3 * np.arange(num_segments)[:, None] + np.arange(4)[None, :]
@@ -837,7 +751,9 @@ class _DocumentReader:
         segments = torch.from_numpy(np.concatenate(row_blocks)).to(torch.long)
         return Sketch(points, segments, strokes, canvas_size, mapping, self.warnings(), source)
 
-    def document_frame(self, bounds: tuple[float, float, float, float], max_width: float) -> tuple[tuple[float, float, float, float], str | None, str | None]:
+    def document_frame(
+        self, bounds: tuple[float, float, float, float], max_width: float
+    ) -> tuple[tuple[float, float, float, float], str | None, str | None]:
         """``(viewBox, width, height)`` to write results back with (see :class:`CanvasMapping`).
 
         The input's viewBox when it has one; else its absolute size from the origin; else (no
@@ -913,6 +829,22 @@ def _ellipse_subpath(center: tuple[float, float], rx: float, ry: float) -> Subpa
         for k in range(4)
     ]
     return Subpath(np.array(quarter_points[0], float), segments, True)
+
+
+def _encloses_area(subpath: Subpath) -> bool:
+    """Whether filling the subpath paints anything: its control points are not all on one line."""
+    points = [subpath.start[None]]
+    for segment in subpath.segments:
+        points.append(segment.to_cubics().reshape(-1, 2) if isinstance(segment, EllipticalArc) else segment)
+    cloud = np.concatenate(points)
+    cloud = cloud - cloud.mean(axis=0)
+    singular = np.linalg.svd(cloud, compute_uv=False)
+    return bool(singular.shape[0] > 1 and singular[1] > 1e-9 * max(singular[0], 1e-300))
+
+
+def _near_white(color: str) -> bool:
+    """``#rrggbb`` with every channel at least 240 of 255."""
+    return all(int(color[k : k + 2], 16) >= 240 for k in (1, 3, 5))
 
 
 def _label(element: Element, tag: str) -> str:

@@ -14,8 +14,8 @@ Coordinates = Literal["source", "canvas"]
 
 
 def _fmt(value: float) -> str:
-    # 7 significant digits: exact at float32 precision whatever the file's units
-    text = f"{value:.7g}"
+    # 9 significant digits: float32 round trips whatever the file's units
+    text = f"{value:.9g}"
     if "e" in text:
         text = f"{value:.10f}".rstrip("0").rstrip(".")
     return "0" if text in ("-0", "") else text

@@ -82,6 +82,8 @@ BUILTIN_WRITERS: tuple[WriterSpec, ...] = (
     WriterSpec("mp4", (".mp4",), "sketchmotion.writers.mp4", "MP4 video, H.264 yuv420p"),
     WriterSpec("filmstrip", (".png",), "sketchmotion.writers.filmstrip", "filmstrip PNG, frames side by side"),
     WriterSpec("frames", (FOLDER,), "sketchmotion.writers.frames_dir", "folder of per-frame SVG and PNG"),
+    WriterSpec("html", (".html", ".htm"), "sketchmotion.writers.html", "self-contained HTML preview with player and run metrics"),
+    WriterSpec("lottie", (".lottie.json", ".lottie"), "sketchmotion.writers.lottie", "Lottie JSON, or zipped dotLottie (.lottie)"),
 )
 
 _registry: dict[str, WriterSpec] = {}

@@ -1,0 +1,247 @@
+"""Pictures of a run: loss terms over steps (``losses.png``), per-frame motion metrics (``motion.png``).
+
+matplotlib is imported lazily and used without pyplot (a ``Figure`` on an Agg canvas), so plotting
+never changes the backend or global state of a program that imports sketchmotion.
+:func:`write_run_pictures` writes both plus the filmstrip into a run folder. Every file is written
+atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Sequence
+
+from ..animation import Animation
+from ..errors import AnimationFileError, InputError, MissingDependencyError
+from ..io import atomic_path
+
+ANIMATION_FILE = "animation.npz"
+HISTORY_FILE = "history.json"
+CONFIG_FILE = "config.json"
+LOSSES_PICTURE = "losses.png"
+MOTION_PICTURE = "motion.png"
+FILMSTRIP_PICTURE = "filmstrip.png"
+
+NOT_PLOTTED = ("step", "t")
+"""History columns that are not loss terms: the step counter and the sampled diffusion timestep."""
+
+SMOOTH_FROM = 50
+"""With at least this many steps a running mean (window ~ steps / 25) is drawn over the raw curve."""
+
+DPI = 100
+
+_MOTION_LABELS = {
+    "length_change": "relative length change",
+    "swept_area": "swept area (px², f → f+1)",
+    "arap_energy": "ARAP energy (px²)",
+    "jitter": "jitter (px)",
+    "motion_magnitude": "motion magnitude (px)",
+}
+
+
+def _figure(width_in: float, height_in: float) -> Any:
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError as exc:  # pragma: no cover - matplotlib is a dependency of the package
+        raise MissingDependencyError("plots need matplotlib: pip install matplotlib") from exc
+    figure = Figure(figsize=(width_in, height_in), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def _grid(count: int) -> tuple[int, int]:
+    cols = 1 if count == 1 else 2 if count <= 4 else 3
+    return math.ceil(count / cols), cols
+
+
+def _save(figure: Any, path: str | os.PathLike) -> Path:
+    with atomic_path(path, suffix=".png") as tmp:
+        figure.savefig(tmp, format="png", dpi=DPI, facecolor="white")
+    return Path(path)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def loss_series(history: Sequence[dict[str, Any]]) -> dict[str, tuple[list[float], list[float]]]:
+    """``{term: (steps, values)}`` of every numeric column except :data:`NOT_PLOTTED`, in first-seen order.
+
+    A row without ``"step"`` counts as its 1-based position; non-finite and missing values are skipped.
+    """
+    series: dict[str, tuple[list[float], list[float]]] = {}
+    for position, row in enumerate(history, start=1):
+        step = row.get("step", position)
+        step = float(step) if _is_number(step) else float(position)
+        for name, value in row.items():
+            if name in NOT_PLOTTED or not _is_number(value):
+                continue
+            steps, values = series.setdefault(name, ([], []))
+            steps.append(step)
+            values.append(float(value))
+    return series
+
+
+def _running_mean(values: Sequence[float], window: int) -> list[float]:
+    out, total = [], 0.0
+    for idx, value in enumerate(values):
+        total += value
+        if idx >= window:
+            total -= values[idx - window]
+        out.append(total / min(idx + 1, window))
+    return out
+
+
+def losses_figure(history: Sequence[dict[str, Any]], title: str | None = None) -> Any:
+    """A matplotlib ``Figure``: one panel per loss term over steps, log y where the term is always positive.
+
+    Raises:
+        InputError: the history holds no numeric loss term.
+    """
+    series = loss_series(history)
+    if not series:
+        raise InputError("the history has no loss terms to plot")
+    rows, cols = _grid(len(series))
+    figure = _figure(4.0 * cols, 2.6 * rows)
+    axes = figure.subplots(rows, cols, squeeze=False)
+    for slot, (name, (steps, values)) in enumerate(series.items()):
+        ax = axes[slot // cols][slot % cols]
+        smooth = len(values) >= SMOOTH_FROM
+        ax.plot(steps, values, color="#0a66c2", linewidth=1.0, alpha=0.35 if smooth else 1.0, label=name)
+        if smooth:
+            ax.plot(steps, _running_mean(values, max(2, len(values) // 25)), color="#0a66c2", linewidth=1.6)
+        if all(value > 0 for value in values):
+            ax.set_yscale("log")
+        ax.set_title(name, fontsize=10)
+        ax.set_xlabel("step", fontsize=8)
+        ax.tick_params(labelsize=8)
+        ax.grid(True, alpha=0.3)
+    for slot in range(len(series), rows * cols):
+        axes[slot // cols][slot % cols].set_visible(False)
+    if title:
+        figure.suptitle(title, fontsize=11)
+    return figure
+
+
+def plot_losses(history: Sequence[dict[str, Any]], path: str | os.PathLike, title: str | None = None) -> Path:
+    """Write ``losses.png``: each loss term of ``history`` (rows ``{"step": 1, "sds": …, "length": …}``) over steps."""
+    return _save(losses_figure(history, title), path)
+
+
+def motion_series(animation: Animation) -> dict[str, tuple[list[float], list[float]]]:
+    """``{metric: (frames, values)}`` of ``motion_metrics(animation)["per_frame"]`` placed on the frame axis.
+
+    ``F`` values sit on frames ``0 … F-1``, ``F - 1`` (transitions) on ``f + 0.5``, ``F - 2``
+    (second differences) on the interior frames ``1 … F-2``.
+    """
+    from ..evaluation import motion_metrics
+
+    num_frames = animation.num_frames
+    series: dict[str, tuple[list[float], list[float]]] = {}
+    for name, values in motion_metrics(animation)["per_frame"].items():
+        count = len(values)
+        if count == num_frames:
+            frames = [float(f) for f in range(count)]
+        elif count == num_frames - 1:
+            frames = [f + 0.5 for f in range(count)]
+        else:
+            first = (num_frames - count) / 2.0
+            frames = [first + f for f in range(count)]
+        if count:
+            series[name] = (frames, [float(v) for v in values])
+    return series
+
+
+def motion_figure(animation: Animation, title: str | None = None) -> Any:
+    """A matplotlib ``Figure``: one panel per motion metric over frames (the panel title shows its mean)."""
+    series = motion_series(animation)
+    if not series:
+        raise InputError("an animation of one frame has no motion to plot")
+    rows, cols = _grid(len(series))
+    figure = _figure(4.0 * cols, 2.6 * rows)
+    axes = figure.subplots(rows, cols, squeeze=False)
+    for slot, (name, (frames, values)) in enumerate(series.items()):
+        ax = axes[slot // cols][slot % cols]
+        ax.plot(frames, values, color="#c2410a", marker="o", markersize=3, linewidth=1.2)
+        mean = sum(values) / len(values)
+        ax.axhline(mean, color="#c2410a", linewidth=0.8, linestyle="--", alpha=0.6)
+        ax.set_title(f"{_MOTION_LABELS.get(name, name)} · mean {mean:.3g}", fontsize=10)
+        ax.set_xlabel("frame", fontsize=8)
+        ax.set_xlim(-0.5, animation.num_frames - 0.5)
+        ax.tick_params(labelsize=8)
+        ax.grid(True, alpha=0.3)
+    for slot in range(len(series), rows * cols):
+        axes[slot // cols][slot % cols].set_visible(False)
+    facts = f"{animation.num_frames} frames at {animation.fps:g} fps"
+    figure.suptitle(f"{title} · {facts}" if title else f"motion of {facts}", fontsize=11)
+    return figure
+
+
+def plot_motion(animation: Animation, path: str | os.PathLike, title: str | None = None) -> Path:
+    """Write ``motion.png``: the per-frame motion metrics of ``animation`` (see :func:`motion_series`)."""
+    return _save(motion_figure(animation, title), path)
+
+
+def read_history(path: str | os.PathLike) -> list[dict[str, Any]]:
+    """The rows of a ``history.json`` (a JSON list of dicts).
+
+    Raises:
+        AnimationFileError: the file is not such a list.
+    """
+    path = Path(path)
+    try:
+        rows = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise AnimationFileError(f"cannot read the loss history {path} ({exc.__class__.__name__})") from None
+    if not isinstance(rows, list) or not all(isinstance(row, dict) for row in rows):
+        raise AnimationFileError(f"{path} is not a loss history (a JSON list of objects)")
+    return rows
+
+
+def _run_title(run_dir: Path, animation: Animation) -> str | None:
+    prompt = animation.metadata.get("prompt")
+    config_path = run_dir / CONFIG_FILE
+    if not prompt and config_path.is_file():
+        try:
+            prompt = json.loads(config_path.read_text(encoding="utf-8")).get("prompt")
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
+            prompt = None
+    return f"“{prompt}”" if prompt else None
+
+
+def write_run_pictures(run_dir: str | os.PathLike, *, size: int = 256, filmstrip_frames: int = 8) -> list[Path]:
+    """Write ``losses.png``, ``motion.png`` and ``filmstrip.png`` into a run folder.
+
+    The folder holds ``animation.npz`` and, from ``animate``, ``history.json`` and ``config.json``.
+    ``losses.png`` is left out when there is no history (or it has no loss terms) and ``motion.png``
+    when the animation has a single frame; the filmstrip shows up to ``filmstrip_frames`` frames
+    ``size`` px wide.
+
+    Returns:
+        the written paths.
+
+    Raises:
+        AnimationFileError: no readable ``animation.npz`` or a malformed ``history.json``.
+    """
+    from .registry import write_outputs
+
+    run_dir = Path(run_dir)
+    animation_path = run_dir / ANIMATION_FILE
+    if not animation_path.is_file():
+        raise AnimationFileError(f"{run_dir} has no {ANIMATION_FILE} (not a run folder)")
+    animation = Animation.load(animation_path)
+    title = _run_title(run_dir, animation)
+    written: list[Path] = []
+    history_path = run_dir / HISTORY_FILE
+    if history_path.is_file():
+        history = read_history(history_path)
+        if loss_series(history):
+            written.append(plot_losses(history, run_dir / LOSSES_PICTURE, title))
+    if animation.num_frames > 1:
+        written.append(plot_motion(animation, run_dir / MOTION_PICTURE, title))
+    written += write_outputs(animation, [run_dir / FILMSTRIP_PICTURE], size=size, filmstrip_frames=filmstrip_frames)
+    return written
