@@ -125,7 +125,8 @@ def animate(
     from .writers import check_outputs
 
     config.optim.validate()
-    check_outputs(list(outputs))  # a bad -o fails now, not after the whole run
+    if outputs:
+        check_outputs(list(outputs))  # a bad -o fails now, not after the whole run
     run_dir = Path(run_dir) if run_dir is not None else default_run_dir(config.sketch)
     if resume:
         if not (run_dir / CONFIG_NAME).is_file():

@@ -166,7 +166,11 @@ def test_rotation_about_an_off_centre_pivot_is_exact():
     theta = 0.02
     ctrl1 = (ctrl0 - pivot) @ rotation_matrices(torch.tensor(theta, dtype=F64)).T + pivot
     expected = (27.0**2 + 73.0**2) * math.sin(theta) / 2
-    assert cubic_swept_area_linear(ctrl0, ctrl1).item() == pytest.approx(expected, rel=1e-9)
+    assert cubic_swept_area_linear(ctrl0, ctrl1, split_at_still_points=True).item() == pytest.approx(expected, rel=1e-9)
+    assert cubic_swept_area_linear(ctrl0, ctrl1).item() == pytest.approx(expected, rel=1e-3)  # the fast default
+    sketch = Sketch.from_strokes([ctrl0.numpy()])
+    frames = torch.stack([ctrl0, ctrl1])
+    assert swept_area(frames, sketch, split=True).item() == pytest.approx(expected, rel=1e-9)
 
 
 def test_large_rotation_through_the_affine_sweeps_sectors():
@@ -209,6 +213,7 @@ def test_swept_area_gradcheck():
     gen = torch.Generator().manual_seed(0)
     frames = (sketch.points.double()[None] + 5 * torch.randn(3, sketch.num_points, 2, generator=gen, dtype=F64)).requires_grad_()
     assert torch.autograd.gradcheck(lambda p: swept_area(p, sketch), (frames,))
+    assert torch.autograd.gradcheck(lambda p: swept_area(p, sketch, split=True), (frames,))
     affine = torch.zeros(3, 2, 3, dtype=F64)
     affine[:, :, :2] = torch.eye(2, dtype=F64) + 0.05 * torch.randn(3, 2, 2, generator=gen, dtype=F64)
     affine[:, :, 2] = torch.randn(3, 2, generator=gen, dtype=F64)

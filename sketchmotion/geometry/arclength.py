@@ -3,7 +3,7 @@
 ``L = ∫₀¹ |f′(u)| du`` for each segment. The paper samples 1000 points per curve. A fixed rule is
 slow near cusps (the speed has a kink there; real sketches have them), so ``[0, 1]`` is first cut at
 the interior minima of the speed and each piece integrated with a composite Gauss–Legendre rule:
-96 nodes per segment give ≤ 3e-6 relative error on the LiveSketch corpus and on random control
+3 × 20 nodes per segment give ≤ 4e-6 relative error on the LiveSketch corpus and on random control
 points (checked against svgpathtools in ``tests/test_losses.py``). Differentiable w.r.t. the control
 points; units are those of the control points (canvas px throughout sketchmotion).
 """
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import torch
 
-from .polynomial import bezier_to_power, norm_minima, power_eval
+from .polynomial import bezier_to_power, norm_minima, polyval
 from .quadrature import broken_rule, composite_gauss_legendre
 
 
@@ -39,7 +39,7 @@ def speed_minima(ctrl: torch.Tensor) -> torch.Tensor:
     return norm_minima(derivative_control_points(ctrl), count=2)
 
 
-def cubic_arc_length(ctrl: torch.Tensor, order: int = 16, pieces: int = 2, split_at_cusps: bool = True) -> torch.Tensor:
+def cubic_arc_length(ctrl: torch.Tensor, order: int = 20, pieces: int = 1, split_at_cusps: bool = True) -> torch.Tensor:
     """Arc length of cubic Bézier segments.
 
     Args:
@@ -56,5 +56,7 @@ def cubic_arc_length(ctrl: torch.Tensor, order: int = 16, pieces: int = 2, split
     nodes, weights = composite_gauss_legendre(order, pieces, device=ctrl.device, dtype=ctrl.dtype)
     if split_at_cusps:
         nodes, weights = broken_rule(speed_minima(ctrl), nodes, weights)  # (..., 3N)
-    tangents = power_eval(bezier_to_power(derivative_control_points(ctrl)), nodes)  # (..., N, 2)
-    return (safe_norm(tangents) * weights).sum(dim=-1)
+    coefficients = bezier_to_power(derivative_control_points(ctrl))  # (..., 3, 2)
+    tx, ty = polyval(coefficients[..., 0], nodes), polyval(coefficients[..., 1], nodes)  # (..., N)
+    speed = torch.sqrt(torch.clamp(tx * tx + ty * ty, min=1e-24))
+    return (speed * weights).sum(dim=-1)

@@ -41,21 +41,14 @@ def bezier_to_power(ctrl: torch.Tensor) -> torch.Tensor:
     return torch.einsum("kj,...jd->...kd", matrix, ctrl)
 
 
-def power_eval(coefficients: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-    """Evaluate vector polynomials by Horner's rule.
-
-    ``coefficients: (..., n + 1, D)`` (``u⁰`` first), ``u: (..., N)`` or ``(N,)`` -> ``(..., N, D)``.
-    """
-    u = u[..., None]
-    value = coefficients[..., -1:, :]
-    for k in range(coefficients.shape[-2] - 2, -1, -1):
-        value = value * u + coefficients[..., k : k + 1, :]
-    return value.expand(*value.shape[:-2], u.shape[-2], value.shape[-1]) if value.shape[-2] == 1 else value
-
-
 def polyval(coefficients: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-    """Horner evaluation. ``coefficients: (..., n + 1)`` (``u⁰`` first), ``u: (..., N)`` -> ``(..., N)``."""
-    value = coefficients[..., -1:].expand(coefficients.shape[:-1] + (u.shape[-1],))
+    """Horner evaluation of scalar polynomials.
+
+    ``coefficients: (..., n + 1)`` (``u⁰`` first), ``u: (..., N)`` or ``(N,)`` -> ``(..., N)``.
+    (Vector polynomials are evaluated one component at a time: a contiguous node axis is several
+    times faster than ``(..., N, 2)`` tensors.)
+    """
+    value = coefficients[..., -1:] * torch.ones_like(u)
     for k in range(coefficients.shape[-1] - 2, -1, -1):
         value = value * u + coefficients[..., k : k + 1]
     return value

@@ -15,6 +15,38 @@ from __future__ import annotations
 import torch
 
 
+def procrustes_cos_sin(
+    source_x: torch.Tensor,
+    source_y: torch.Tensor,
+    target_x: torch.Tensor,
+    target_y: torch.Tensor,
+    weights: torch.Tensor | None = None,
+    eps: float = 1e-20,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Best rotation from vector components (the fast core of the fits below).
+
+    Args:
+        source_x, source_y, target_x, target_y: ``(..., N)`` components of the source and target
+            vectors (a contiguous ``N`` axis is much faster than ``(..., N, 2)``).
+        weights: ``(..., N)`` or ``None``.
+        eps: where ``D² + C² < eps`` the identity (``cos = 1, sin = 0, ρ = 0``) with zero gradient.
+
+    Returns:
+        ``(cos θ, sin θ, ρ)``, each ``(...)``.
+    """
+    dot_terms = source_x * target_x + source_y * target_y
+    cross_terms = source_x * target_y - source_y * target_x
+    if weights is not None:
+        dot_terms, cross_terms = weights * dot_terms, weights * cross_terms
+    dot, cross = dot_terms.sum(-1), cross_terms.sum(-1)
+    squared = dot * dot + cross * cross
+    degenerate = squared < eps
+    rho = torch.sqrt(torch.where(degenerate, torch.ones_like(squared), squared))
+    cos = torch.where(degenerate, torch.ones_like(dot), dot / rho)
+    sin = torch.where(degenerate, torch.zeros_like(cross), cross / rho)
+    return cos, sin, torch.where(degenerate, torch.zeros_like(rho), rho)
+
+
 def procrustes_rotation(source: torch.Tensor, target: torch.Tensor, weights: torch.Tensor | None = None, eps: float = 1e-20) -> torch.Tensor:
     """Best rotation mapping ``source`` vectors onto ``target`` vectors.
 
@@ -28,7 +60,7 @@ def procrustes_rotation(source: torch.Tensor, target: torch.Tensor, weights: tor
     Returns:
         ``(..., 2, 2)`` rotation matrices.
     """
-    cos, sin = _rotation_cos_sin(source, target, weights, eps)[:2]
+    cos, sin, _ = procrustes_cos_sin(source[..., 0], source[..., 1], target[..., 0], target[..., 1], weights, eps)
     return torch.stack([torch.stack([cos, -sin], -1), torch.stack([sin, cos], -1)], -2)
 
 
@@ -40,22 +72,9 @@ def procrustes_similarity(
     Shapes as :func:`procrustes_rotation`. Returns ``(R (..., 2, 2), scale (...))``; scale is 0
     when ``source`` is all zero.
     """
-    cos, sin, rho = _rotation_cos_sin(source, target, weights, eps)
-    w = torch.ones_like(source[..., 0]) if weights is None else weights
-    source_norm = (w * (source * source).sum(-1)).sum(-1)
+    cos, sin, rho = procrustes_cos_sin(source[..., 0], source[..., 1], target[..., 0], target[..., 1], weights, eps)
+    squared = (source * source).sum(-1)
+    source_norm = (squared if weights is None else weights * squared).sum(-1)
     scale = rho / source_norm.clamp_min(eps)
     rotation = torch.stack([torch.stack([cos, -sin], -1), torch.stack([sin, cos], -1)], -2)
     return rotation, scale
-
-
-def _rotation_cos_sin(source, target, weights, eps):
-    w = torch.ones_like(source[..., 0]) if weights is None else weights
-    dot = (w * (source * target).sum(-1)).sum(-1)
-    cross = (w * (source[..., 0] * target[..., 1] - source[..., 1] * target[..., 0])).sum(-1)
-    squared = dot * dot + cross * cross
-    degenerate = squared < eps
-    rho = torch.sqrt(torch.where(degenerate, torch.ones_like(squared), squared))
-    cos = torch.where(degenerate, torch.ones_like(dot), dot / rho)
-    sin = torch.where(degenerate, torch.zeros_like(cross), cross / rho)
-    rho = torch.where(degenerate, torch.zeros_like(rho), rho)
-    return cos, sin, rho

@@ -11,7 +11,7 @@ Two time interpolations:
 
 * **linear** (:func:`cubic_swept_area_linear`): ``p_j(s) = (1 − s) a_j + s b_j``. Then the cross
   product is linear in ``s`` and its absolute value is integrated over ``s`` exactly, in closed
-  form; ``u`` uses composite Gauss–Legendre broken where the curve point stands still.
+  form; ``u`` uses composite Gauss–Legendre (optionally broken where the curve point stands still).
 * **affine** (:func:`affine_interpolated_controls` + :func:`cubic_surface_area`): control points
   move through the interpolated global affine (rotation angle and symmetric stretch of the polar
   decomposition, and the translation, interpolated linearly) plus linearly interpolated local
@@ -27,7 +27,7 @@ import torch
 
 from .affine import polar_decompose, rotation_matrices, wrap_angle
 from .bezier import bernstein, bernstein_derivative
-from .polynomial import bezier_to_power, norm_minima, power_eval
+from .polynomial import bezier_to_power, norm_minima, polyval
 from .quadrature import broken_rule, composite_gauss_legendre
 
 
@@ -50,15 +50,17 @@ def abs_linear_integral(start: torch.Tensor, end: torch.Tensor, eps: float = 1e-
 
 
 def cubic_swept_area_linear(
-    ctrl0: torch.Tensor, ctrl1: torch.Tensor, order: int = 16, pieces: int = 2, split_at_still_points: bool = True
+    ctrl0: torch.Tensor, ctrl1: torch.Tensor, order: int = 16, pieces: int = 2, split_at_still_points: bool = False
 ) -> torch.Tensor:
     """Area swept by cubic segments whose control points move linearly from ``ctrl0`` to ``ctrl1``.
 
     With ``f(u, s) = (1 − s) f₀(u) + s f₁(u)``: ``∂f/∂s = f₁(u) − f₀(u)`` is constant in ``s`` and the
     cross product linear in ``s``, so the time integral is exact (:func:`abs_linear_integral`). The
     ``u`` integrand is C¹ except where the curve point does not move (``f₁ − f₀ = 0``, e.g. the pivot
-    of a rotation); with ``split_at_still_points`` the ``u`` rule is broken at the minima of
-    ``|f₁(u) − f₀(u)|`` so such kinks sit on piece ends.
+    of a rotation), and sharply curved where the moving curve is nearly tangent to its own motion
+    (fold lines of the sweep): the default 2 × 16 nodes are within ~1e-3 per segment (exact for
+    translations and for rotations about a segment's midpoint). With ``split_at_still_points`` the
+    rule is broken at the minima of ``|f₁(u) − f₀(u)|``, so rotation pivots sit on piece ends.
 
     Args:
         ctrl0: ``(..., 4, 2)`` control points at the start (canvas px).
@@ -73,10 +75,13 @@ def cubic_swept_area_linear(
     displacement = ctrl1 - ctrl0
     if split_at_still_points:
         nodes, weights = broken_rule(norm_minima(displacement, count=2), nodes, weights)  # (..., 3N)
-    tangent0 = power_eval(bezier_to_power(3.0 * (ctrl0[..., 1:, :] - ctrl0[..., :-1, :])), nodes)  # (..., N, 2)
-    tangent1 = power_eval(bezier_to_power(3.0 * (ctrl1[..., 1:, :] - ctrl1[..., :-1, :])), nodes)
-    velocity = power_eval(bezier_to_power(displacement), nodes)  # ∂f/∂s, constant in s
-    integrand = abs_linear_integral(cross2d(tangent0, velocity), cross2d(tangent1, velocity))
+    t0 = bezier_to_power(3.0 * (ctrl0[..., 1:, :] - ctrl0[..., :-1, :]))  # (..., 3, 2)
+    t1 = bezier_to_power(3.0 * (ctrl1[..., 1:, :] - ctrl1[..., :-1, :]))
+    dv = bezier_to_power(displacement)  # (..., 4, 2): ∂f/∂s, constant in s
+    vx, vy = polyval(dv[..., 0], nodes), polyval(dv[..., 1], nodes)  # (..., N)
+    cross0 = polyval(t0[..., 0], nodes) * vy - polyval(t0[..., 1], nodes) * vx
+    cross1 = polyval(t1[..., 0], nodes) * vy - polyval(t1[..., 1], nodes) * vx
+    integrand = abs_linear_integral(cross0, cross1)
     return (integrand * weights).sum(dim=-1)
 
 

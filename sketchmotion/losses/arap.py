@@ -19,7 +19,7 @@ from torch import nn
 
 from ..errors import InputError
 from ..geometry.mesh import delaunay_triangles
-from ..geometry.procrustes import procrustes_rotation, procrustes_similarity
+from ..geometry.procrustes import procrustes_cos_sin
 from ..svg.sketch import Sketch
 from .config import LossConfig
 
@@ -33,12 +33,39 @@ def triangle_edge_vectors(points: torch.Tensor, triangles: torch.Tensor) -> torc
     return corners[..., [1, 2, 0], :] - corners
 
 
+def _edge_index(triangles: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Flat start / end vertex of every (triangle, edge): two ``(3T,)`` long tensors."""
+    return triangles.reshape(-1), triangles[:, [1, 2, 0]].reshape(-1)
+
+
+def _edge_components(points: torch.Tensor, start: torch.Tensor, end: torch.Tensor, num_triangles: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """x and y components ``(..., T, 3)`` of the triangle edges, gathered per component (fast)."""
+    x, y = points[..., 0].contiguous(), points[..., 1].contiguous()
+    ex = x.index_select(-1, end) - x.index_select(-1, start)
+    ey = y.index_select(-1, end) - y.index_select(-1, start)
+    return ex.unflatten(-1, (num_triangles, 3)), ey.unflatten(-1, (num_triangles, 3))
+
+
 def edge_weights(rest_edges: torch.Tensor) -> torch.Tensor:
     """α proportional to rest edge length, mean 1. ``rest_edges: (T, 3, 2)`` -> ``(T, 3)`` dimensionless."""
     lengths = torch.linalg.vector_norm(rest_edges, dim=-1)
     if lengths.numel() == 0:
         return lengths
     return lengths / lengths.mean().clamp_min(1e-12)
+
+
+def _energy_from_components(ex, ey, rx, ry, weights, variant):
+    """Per-triangle energy from deformed ``(ex, ey)`` and rest ``(rx, ry)`` edge components, ``(..., T, 3)``."""
+    if variant not in ("rigid", "similarity"):
+        raise InputError(f"ARAP variant must be 'rigid' or 'similarity', got {variant!r}")
+    cos, sin, rho = procrustes_cos_sin(rx, ry, ex, ey, weights)
+    if variant == "similarity":
+        scale = rho / (weights * (rx * rx + ry * ry)).sum(-1).clamp_min(1e-20)
+        cos, sin = cos * scale, sin * scale
+    cos, sin = cos[..., None], sin[..., None]
+    residual_x = ex - (cos * rx - sin * ry)
+    residual_y = ey - (sin * rx + cos * ry)
+    return (weights * (residual_x * residual_x + residual_y * residual_y)).sum(-1)
 
 
 def arap_energy_edges(
@@ -50,23 +77,15 @@ def arap_energy_edges(
         deformed_edges: ``(..., T, 3, 2)`` px.
         rest_edges: ``(T, 3, 2)`` px.
         weights: ``(T, 3)`` α per edge.
-        variant: ``"rigid"`` (rotation) or ``"similarity"`` (rotation + uniform scale).
+        variant: ``"rigid"`` (best rotation) or ``"similarity"`` (rotation + uniform scale).
 
     Returns:
-        ``(..., T)`` energies ``Σ_edges α ‖e′ − R e‖²`` in px² (× α units).
+        ``(..., T)`` energies ``Σ_edges α ‖e′ − R e‖²`` in px².
     """
-    rest = rest_edges.to(deformed_edges).expand_as(deformed_edges)
-    w = weights.to(deformed_edges).expand(deformed_edges.shape[:-1])
-    if variant == "rigid":
-        rotation = procrustes_rotation(rest, deformed_edges, w)
-        fitted = rest @ rotation.transpose(-1, -2)
-    elif variant == "similarity":
-        rotation, scale = procrustes_similarity(rest, deformed_edges, w)
-        fitted = (rest @ rotation.transpose(-1, -2)) * scale[..., None, None]
-    else:
-        raise InputError(f"ARAP variant must be 'rigid' or 'similarity', got {variant!r}")
-    residual = deformed_edges - fitted
-    return (w * (residual * residual).sum(-1)).sum(-1)
+    rest = rest_edges.to(deformed_edges)
+    return _energy_from_components(
+        deformed_edges[..., 0], deformed_edges[..., 1], rest[..., 0], rest[..., 1], weights.to(deformed_edges), variant
+    )
 
 
 def arap_energy(
@@ -91,10 +110,13 @@ def arap_energy(
         raise InputError(f"points must be (..., {sketch.num_points}, 2) for this sketch, got {tuple(points.shape)}")
     if triangles is None:
         triangles = delaunay_triangles(sketch.points)
-    rest_edges = triangle_edge_vectors(sketch.points.to(points), triangles)
-    weights = edge_weights(rest_edges)
-    per_triangle = arap_energy_edges(triangle_edge_vectors(points, triangles), rest_edges, weights, variant)
-    return per_triangle.sum(-1)
+    triangles = triangles.to(points.device)
+    start, end = _edge_index(triangles)
+    rx, ry = _edge_components(sketch.points.to(points), start, end, triangles.shape[0])
+    weights = torch.sqrt(rx * rx + ry * ry)
+    weights = weights / weights.mean().clamp_min(1e-12) if weights.numel() else weights
+    ex, ey = _edge_components(points, start, end, triangles.shape[0])
+    return _energy_from_components(ex, ey, rx, ry, weights, variant).sum(-1)
 
 
 class ARAPLoss(nn.Module):
@@ -112,9 +134,13 @@ class ARAPLoss(nn.Module):
         self.config = config or LossConfig()
         self.unit = self.config.reference_canvas / sketch.canvas_size
         triangles = delaunay_triangles(sketch.points, drop_long_edges=self.config.arap_drop_long_edges)
+        start, end = _edge_index(triangles)
         rest_edges = triangle_edge_vectors(sketch.points, triangles)
         self.register_buffer("triangles", triangles, persistent=False)
-        self.register_buffer("rest_edges", rest_edges, persistent=False)
+        self.register_buffer("edge_start", start, persistent=False)
+        self.register_buffer("edge_end", end, persistent=False)
+        self.register_buffer("rest_x", rest_edges[..., 0].contiguous(), persistent=False)
+        self.register_buffer("rest_y", rest_edges[..., 1].contiguous(), persistent=False)
         self.register_buffer("weights", edge_weights(rest_edges), persistent=False)
 
     @property
@@ -126,8 +152,8 @@ class ARAPLoss(nn.Module):
         """``points: (F, P, 2)`` canvas px -> ``(F,)`` energies in canvas px²."""
         if points.ndim < 2 or points.shape[-2:] != (self.sketch.num_points, 2):
             raise InputError(f"points must be (..., {self.sketch.num_points}, 2) for this sketch, got {tuple(points.shape)}")
-        deformed = triangle_edge_vectors(points, self.triangles)
-        return arap_energy_edges(deformed, self.rest_edges, self.weights, self.config.arap_variant).sum(-1)
+        ex, ey = _edge_components(points, self.edge_start, self.edge_end, self.num_triangles)
+        return _energy_from_components(ex, ey, self.rest_x, self.rest_y, self.weights, self.config.arap_variant).sum(-1)
 
     def forward(self, points: torch.Tensor, affine: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """``points: (F, P, 2)`` canvas px -> ``{"arap": scalar}`` (already × λ_arap)."""

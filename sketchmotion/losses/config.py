@@ -33,14 +33,20 @@ class LossConfig:
     time integral exact) or ``affine`` (through the interpolated global affine plus linear local
     offsets, as the paper describes; needs the model's ``affine``, falls back to linear without)."""
 
-    length_order: int = 16
-    """Gauss–Legendre points per piece for arc length."""
-    length_pieces: int = 2
-    """Pieces of the composite arc-length rule (2 × 16 nodes: ≤ 1e-5 relative error)."""
+    length_order: int = 20
+    """Gauss–Legendre points per piece for arc length (the rule is first broken at the speed
+    minima: 3 × 20 nodes per segment, ≤ 4e-6 relative error against svgpathtools)."""
+    length_pieces: int = 1
+    """Equal pieces of each interval between speed minima (composite rule)."""
     area_order: int = 16
     """Gauss–Legendre points per piece along the curve for the swept area."""
     area_pieces: int = 2
-    """Pieces of the composite rule along the curve for the swept area."""
+    """Equal pieces along the curve for the swept area (an even count puts the midpoint on a piece
+    end: rotation about a segment's midpoint is exact)."""
+    area_split: bool = False
+    """Also break the swept-area rule where a curve point stands still (the pivot of a rotation):
+    exact for rotations about any point of the curve, ~3× slower; the default rule is within
+    ~1e-3 per segment and ~1e-5 summed over a sketch."""
     area_time_order: int = 8
     """Gauss–Legendre points in time (``affine`` interpolation only; ``linear`` is exact in time)."""
 

@@ -32,18 +32,19 @@ def sum_per_stroke(per_segment: torch.Tensor, segment_stroke: torch.Tensor, num_
     return out.index_add(-1, segment_stroke.to(per_segment.device), per_segment)
 
 
-def segment_lengths(points: torch.Tensor, segments: torch.Tensor, order: int = 16, pieces: int = 2) -> torch.Tensor:
+def segment_lengths(points: torch.Tensor, segments: torch.Tensor, order: int = 20, pieces: int = 1) -> torch.Tensor:
     """Arc length of every segment. ``points: (..., P, 2)`` px, ``segments: (S, 4)`` -> ``(..., S)`` px."""
     return cubic_arc_length(segment_control_points(points, segments.to(points.device)), order, pieces)
 
 
-def stroke_lengths(points: torch.Tensor, sketch: Sketch, order: int = 16, pieces: int = 2) -> torch.Tensor:
+def stroke_lengths(points: torch.Tensor, sketch: Sketch, order: int = 20, pieces: int = 1) -> torch.Tensor:
     """Length of every stroke (sum of its segments' arc lengths).
 
     Args:
         points: ``(F, P, 2)`` canvas px (any leading axes, or ``(P, 2)``).
         sketch: gives the topology (segments, strokes).
-        order, pieces: composite Gauss–Legendre rule (defaults: 2 × 16 nodes, ≤ 1e-5 relative error).
+        order, pieces: Gauss–Legendre rule on each piece between speed minima (defaults: 3 × 20
+            nodes per segment, ≤ 4e-6 relative error).
 
     Returns:
         ``(F, K)`` canvas px (leading axes as ``points``). Differentiable w.r.t. ``points``.
@@ -61,6 +62,7 @@ def swept_area(
     order: int = 16,
     pieces: int = 2,
     time_order: int = 8,
+    split: bool = False,
 ) -> torch.Tensor:
     """Area swept by every stroke between consecutive frames, ``A_i = ∫∫ |∂f/∂u × ∂f/∂t| du dt``.
 
@@ -74,6 +76,8 @@ def swept_area(
             ``"affine"`` (through the interpolated affine plus linear local offsets).
         order, pieces: composite Gauss–Legendre rule along each segment.
         time_order: Gauss–Legendre points in time (``affine`` only).
+        split: (``linear`` only) break the rule where a curve point stands still, making rotations
+            about any point of a segment exact (~3× the cost); see ``LossConfig.area_split``.
 
     Returns:
         ``(F − 1, K)`` px² (a surface area: regions crossed twice count twice). Differentiable
@@ -86,11 +90,11 @@ def swept_area(
         raise InputError(f"interpolation must be 'linear' or 'affine', got {interpolation!r}")
     return _swept_area(
         points, sketch.segments, sketch.segment_stroke, sketch.num_strokes, sketch.points,
-        affine if interpolation == "affine" else None, order, pieces, time_order,
+        affine if interpolation == "affine" else None, order, pieces, time_order, split,
     )
 
 
-def _swept_area(points, segments, segment_stroke, num_strokes, rest, affine, order, pieces, time_order):
+def _swept_area(points, segments, segment_stroke, num_strokes, rest, affine, order, pieces, time_order, split=False):
     segments = segments.to(points.device)
     if points.shape[-3] < 2:
         return points.new_zeros(points.shape[:-3] + (0, num_strokes))
@@ -104,7 +108,7 @@ def _swept_area(points, segments, segment_stroke, num_strokes, rest, affine, ord
         per_segment = cubic_surface_area(ctrl, ctrl_velocity, weights, order, pieces)
     else:
         ctrl = segment_control_points(points, segments)  # (..., F, S, 4, 2)
-        per_segment = cubic_swept_area_linear(ctrl[..., :-1, :, :, :], ctrl[..., 1:, :, :, :], order, pieces)
+        per_segment = cubic_swept_area_linear(ctrl[..., :-1, :, :, :], ctrl[..., 1:, :, :, :], order, pieces, split)
     return sum_per_stroke(per_segment, segment_stroke, num_strokes)
 
 
@@ -153,7 +157,7 @@ class LengthAreaLoss(nn.Module):
         area = _swept_area(
             points, self.segments, self.segment_stroke, self.sketch.num_strokes, self.rest,
             affine if cfg.area_interpolation == "affine" else None,
-            cfg.area_order, cfg.area_pieces, cfg.area_time_order,
+            cfg.area_order, cfg.area_pieces, cfg.area_time_order, cfg.area_split,
         ).sum()
         return {
             "length": cfg.lambda_length * self.unit * length_term,

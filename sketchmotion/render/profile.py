@@ -1,20 +1,23 @@
 """Coverage of a round-capped stroke as a function of a pixel's distance to its centre line.
 
-A stroke of half width ``r`` covers the pixels within ``r`` of its centre line. Seen across the
-stroke, that is a box of width ``2 r``; we filter it with a smooth kernel of width ``edge`` (the
-anti-aliasing band, output px), the parabola ``6 x (1 - x)`` on ``[0, 1]``, whose integral is the
-smoothstep ``x**2 (3 - 2 x)``. With ``E(u) = smoothstep(u + 1/2)`` (clamped):
+A stroke of half width ``r`` covers the points within ``r`` of its centre line. Seen across the
+stroke that is a box of width ``2 r``; we filter it with a box of width ``edge`` (the
+anti-aliasing band, output px), as area-coverage renderers do. With ``E(u) = clamp(u + 1/2, 0, 1)``:
 
     coverage(d) = E((r - d) / edge) - E((-r - d) / edge)
 
-* It is exact in one dimension: a straight line of width ``w`` puts exactly ``w`` px of ink in
-  every column it crosses, even a line thinner than a pixel.
-* It is C1 in ``d`` and ``r``, so gradients are continuous; they are non-zero only where
-  ``|d - r| < edge / 2`` (and, for lines thinner than the edge, ``d < edge / 2 - r``).
-* Ink ends exactly at ``d = r + edge / 2`` (the "support"), which makes culling exact.
+* With ``edge = 1`` (or any whole number of px) the filtered profile sampled at pixel centres is
+  exact: a straight horizontal or vertical line of width ``w`` puts ``w`` px of ink in every
+  column or row it crosses at any sub-pixel offset, even a line thinner than a pixel (a box of
+  whole-pixel width, shifted by whole pixels, sums to one everywhere). A smooth (C1) kernel such
+  as the smoothstep breaks this by up to 0.2 px per column, which is why it is not used.
+* It is continuous, and piecewise linear in ``d`` and ``r``: the gradient is ``1 / edge`` in the
+  band ``|d - r| < edge / 2`` (and, for lines thinner than the edge, ``d < edge / 2 - r``) and
+  zero elsewhere, so a 1-px line has gradient on every pixel it touches.
+* Ink ends exactly at ``d = r + edge / 2`` (the "reach"), which makes culling exact.
 
-Since ``1 - E(u) = E(-u)``, the uncovered fraction ``1 - coverage`` is computed without
-cancellation, which keeps ``T / (1 - a)`` in the compositing gradient accurate.
+The uncovered fraction ``1 - coverage = E((d - r) / edge) + E((-r - d) / edge)`` is computed
+directly, without cancellation, which keeps ``T / (1 - a)`` in the compositing gradient accurate.
 """
 
 from __future__ import annotations
@@ -22,21 +25,15 @@ from __future__ import annotations
 import torch
 
 
-def smoothstep(x: torch.Tensor) -> torch.Tensor:
-    """``x**2 (3 - 2 x)`` of ``x`` clamped to [0, 1]; any shape."""
-    x = x.clamp(0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
-
-
 def edge_cdf(u: torch.Tensor) -> torch.Tensor:
-    """``E(u)``: the fraction of the kernel (width 1, centred on 0) below ``u``; any shape."""
-    return smoothstep(u + 0.5)
+    """``E(u) = clamp(u + 1/2, 0, 1)``: the fraction of a unit box centred on 0 below ``u``."""
+    return (u + 0.5).clamp(0.0, 1.0)
 
 
 def stroke_coverage(distance: torch.Tensor, radius: torch.Tensor, edge: float) -> torch.Tensor:
     """Coverage in [0, 1] of a pixel ``distance`` px from a stroke of half width ``radius`` px.
 
-    Broadcasting shapes; differentiable (C1) w.r.t. ``distance`` and ``radius``.
+    Broadcasting shapes; differentiable (piecewise linear) w.r.t. ``distance`` and ``radius``.
     """
     return edge_cdf((radius - distance) / edge) - edge_cdf((-radius - distance) / edge)
 
@@ -51,15 +48,12 @@ def profile_with_derivatives(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """``(coverage, clearance, d coverage / d distance, d coverage / d radius)``, same shapes.
 
-    Hand-written derivatives for the rasterizer's backward: with ``x1 = (r - d) / e + 1/2`` and
-    ``x2 = (-r - d) / e + 1/2`` (clamped), ``E'`` is ``6 x (1 - x) / e`` and vanishes outside.
+    Hand-written derivatives for the rasterizer's backward: ``E'(u)`` is ``1`` inside the ramp
+    (``0 < E < 1``) and ``0`` outside; the chain rule brings ``1 / edge``.
     """
-    x1 = ((radius - distance) / edge + 0.5).clamp(0.0, 1.0)
-    x2 = ((-radius - distance) / edge + 0.5).clamp(0.0, 1.0)
-    y1 = 1.0 - x1
-    s1 = x1 * x1 * (3.0 - 2.0 * x1)
-    s1c = y1 * y1 * (3.0 - 2.0 * y1)  # 1 - s1
-    s2 = x2 * x2 * (3.0 - 2.0 * x2)
-    k1 = 6.0 * x1 * y1 / edge
-    k2 = 6.0 * x2 * (1.0 - x2) / edge
-    return s1 - s2, s1c + s2, k2 - k1, k1 + k2
+    outer = edge_cdf((distance - radius) / edge)  # 1 - E((r - d) / e), without cancellation
+    inner = edge_cdf((-radius - distance) / edge)  # only lines thinner than the edge reach here
+    slope_outer = ((outer > 0) & (outer < 1)).to(distance.dtype) / edge
+    slope_inner = ((inner > 0) & (inner < 1)).to(distance.dtype) / edge
+    coverage = (1.0 - outer) - inner
+    return coverage, outer + inner, slope_inner - slope_outer, slope_outer + slope_inner

@@ -10,7 +10,10 @@ mail attachment or offline.
   data embedded as JSON (``<script type="application/json" id="sm-data">``), so play/pause, the
   frame slider (``#sm-frame``, frame ``0 … F-1``) and the frame rate (``#sm-fps``) act on exactly
   the frames the other outputs hold, frame ``f`` showing the pose of frame ``f`` of the animation.
-  Playback follows ``options.playback`` (loop or ping-pong), one frame every ``1 / fps`` s.
+  Playback follows ``options.playback`` (loop or ping-pong), one frame every ``1 / fps`` s; it
+  starts playing unless the viewer asks for reduced motion. Keys: space plays/pauses, the arrow
+  keys step one frame. ``window.sketchmotion`` (``show(f)``, ``play()``, ``pause()``, ``frame()``,
+  ``fps()``) lets scripts and tests drive it.
 - Beside it, the input sketch (the rest pose) as a static inline SVG, at the same size.
 - Below, the prompt and what the animation's metadata holds: preset, motion model, steps,
   seconds, target, evaluation metrics (``metadata["metrics"]``, nested dicts flattened), and the
@@ -90,8 +93,9 @@ def flatten_metrics(metrics: Any, prefix: str = "") -> list[tuple[str, str]]:
 def _inline_svg(svg_text: str, css_class: str, label: str) -> str:
     """An SVG document made fit for inlining into HTML: no XML namespace declarations (HTML's parser
     puts ``<svg>`` in the SVG namespace itself, and the page then holds no URL at all)."""
-    head_end = svg_text.index(">")
-    head = _XMLNS.sub("", svg_text[:head_end])
+    start = svg_text.index("<svg")  # after any XML declaration, which HTML must not hold
+    head_end = svg_text.index(">", start)
+    head = _XMLNS.sub("", svg_text[start:head_end])
     return f'{head} class="{css_class}" role="img" aria-label="{_text(label)}"{svg_text[head_end:]}'
 
 
@@ -248,7 +252,7 @@ def preview_html(animation: Animation, options: ExportOptions | None = None) -> 
     num_frames = animation.num_frames
     _, _, vb_width, vb_height = sketch.mapping.view_box
     width = min(options.size, MAX_DISPLAY_WIDTH)
-    height = max(1, round(width * vb_height / vb_width))
+    height = max(1, round(width * vb_height / vb_width)) if vb_width > 0 else width
     size_css = f"width:{width}px;height:{height}px"
     prompt = animation.metadata.get("prompt")
     title = str(prompt) if prompt else "sketchmotion animation"

@@ -122,7 +122,8 @@ def lottie_animation(animation: Animation, options: ExportOptions | None = None)
     num_frames = animation.num_frames
     width, height, scale = composition_geometry(sketch)
     points = lottie_frame_points(animation)
-    digits = min(12, max(0, SIGNIFICANT_DIGITS - math.ceil(math.log10(max(sketch.mapping.view_box[2:])))))
+    magnitude = math.ceil(math.log10(max(*sketch.mapping.view_box[2:], 1e-12)))
+    digits = min(12, max(0, SIGNIFICANT_DIGITS - magnitude))
     points = np.round(points, digits)
     easing = objects.easing.Linear() if options.svg_interpolation == "linear" else objects.easing.Hold()
 

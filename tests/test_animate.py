@@ -1,0 +1,153 @@
+"""`sketchmotion animate` end to end on a tiny random text-to-video model (no weights needed)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from sketchmotion import Animation
+from sketchmotion.errors import NonFiniteLossError
+from sketchmotion.guidance.base import GuidanceResult
+from sketchmotion.motion import build_motion_model
+from sketchmotion.optim import OptimConfig, RunConfig, apply_preset, optimise
+from sketchmotion.pipeline import Interrupted, animate
+from sketchmotion.svg.sketch import Sketch
+from sketchmotion_cli.app import app
+
+ROOT = Path(__file__).resolve().parents[1]
+HORSE = ROOT / "examples" / "horse.svg"
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def tiny_model(tmp_path_factory) -> Path:
+    """Written by the public command a user (or an external check) runs."""
+    folder = tmp_path_factory.mktemp("tiny") / "t2v"
+    subprocess.run([sys.executable, "-m", "sketchmotion.testing", "tiny-model", str(folder)], check=True, capture_output=True)
+    return folder
+
+
+def _cli(*args: str):
+    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
+
+
+def test_animate_end_to_end_through_cli(tiny_model, tmp_path):
+    run_dir = tmp_path / "run"
+    gif, svg, npz_out = tmp_path / "out.gif", tmp_path / "out.svg", tmp_path / "frames"
+    result = _cli("animate", HORSE, "a galloping horse", "--model", tiny_model, "--steps", 3, "--frames", 8,
+                  "--size", 64, "--device", "cpu", "--run-dir", run_dir, "-o", gif, "-o", svg, "-o", f"{npz_out}/",
+                  "--export-size", 64)
+    assert result.exit_code == 0, result.output
+    for path in (gif, svg, npz_out / "frame_0007.png", run_dir / "config.json", run_dir / "animation.npz", run_dir / "checkpoint.pt"):
+        assert path.exists(), path
+    anim = Animation.load(run_dir / "animation.npz")
+    assert anim.num_frames == 8 and anim.metadata["prompt"] == "a galloping horse"
+    # motion happened: frames differ from the input and from each other
+    displacement = (anim.points - anim.sketch.points[None]).norm(dim=-1)
+    assert displacement.max() > 1e-3
+    assert (anim.points[1:] - anim.points[:-1]).abs().max() > 1e-4
+    history = json.loads((run_dir / "history.json").read_text())
+    assert len(history) == 3
+    for row in history:
+        assert all(torch.isfinite(torch.tensor(v)) for v in row.values())
+        assert {"sds", "length", "area", "arap"} <= row.keys()
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["optim"]["steps"] == 3 and config["preset"] == "paper"
+
+
+def _small_config(tiny_model: Path, preset: str = "paper", steps: int = 4) -> RunConfig:
+    config = apply_preset(RunConfig(sketch=str(HORSE), prompt="a galloping horse", model=str(tiny_model), device="cpu"), preset)
+    config.optim.steps, config.optim.num_frames, config.optim.render_size = steps, 4, 32
+    config.optim.checkpoint_every = 1
+    return config
+
+
+def test_interrupt_then_resume_is_bit_for_bit(tiny_model, tmp_path):
+    straight = animate(_small_config(tiny_model), run_dir=tmp_path / "straight")
+
+    def interrupt_at_two(info):
+        if info.step == 2:
+            os.kill(os.getpid(), signal.SIGINT)  # what Ctrl-C sends: the loop finishes the step and saves
+
+    with pytest.raises(Interrupted):
+        animate(_small_config(tiny_model), run_dir=tmp_path / "cut", progress=interrupt_at_two)
+    partial = Animation.load(tmp_path / "cut" / "animation.npz")
+    assert partial.metadata["steps"] == 2
+    result = _cli("animate", "--resume", tmp_path / "cut")
+    assert result.exit_code == 0, result.output
+    resumed = Animation.load(tmp_path / "cut" / "animation.npz")
+    assert resumed.metadata["steps"] == 4
+    assert torch.equal(resumed.points, straight.animation.points)
+
+
+def test_missing_model_is_one_clear_line(tmp_path):
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HOME": str(tmp_path / "hf")}
+    proc = subprocess.run(
+        [sys.executable, "-m", "sketchmotion_cli", "animate", str(HORSE), "a horse", "--model", "someone/not-a-model",
+         "--steps", "1", "--run-dir", str(tmp_path / "run")],
+        capture_output=True, text=True, env=env, timeout=120,
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip() and "animating" not in line]
+    message = " ".join(lines)
+    assert "someone/not-a-model" in message and "--model" in message
+
+
+def test_bad_inputs_exit_2(tmp_path, tiny_model):
+    assert _cli("animate", tmp_path / "nope.svg", "x").exit_code == 2
+    assert _cli("animate", HORSE).exit_code == 2  # no prompt, no target
+    assert _cli("animate", HORSE, "x", "-o", tmp_path / "out.xyz", "--model", tiny_model).exit_code == 2
+    assert _cli("animate", HORSE, "x", "--t-min", 500, "--t-max", 400).exit_code == 2
+
+
+# ---------------------------------------------------------------- the loop itself, with stand-in guidance
+def _line_sketch() -> Sketch:
+    return Sketch.from_strokes([[[10, 30], [20, 30], [30, 30], [40, 30]], [[10, 40], [20, 45], [30, 45], [40, 40]]], canvas_size=64)
+
+
+class _PullRight:
+    """Moves ink to the right on the local pass only (the global pass returns an exact zero loss)."""
+
+    def __init__(self, nan_at: int | None = None) -> None:
+        self.nan_at = nan_at
+
+    def __call__(self, frames, step, *, guidance_scale=None, generator=None):
+        ramp = torch.linspace(1, 0, frames.shape[-1])
+        loss = (frames * ramp).mean()
+        if guidance_scale == 40.0:
+            loss = loss * 0.0
+        if self.nan_at is not None and step >= self.nan_at:
+            loss = loss * float("nan")
+        return GuidanceResult(loss, {"sds": float(loss.detach())})
+
+
+def test_global_path_is_zeroed_between_passes():
+    """LiveSketch never zeroes one optimiser; here a zero-loss global pass must leave the global path unchanged."""
+    sketch = _line_sketch()
+    model = build_motion_model("livesketch", sketch, 4)
+    before = [p.detach().clone() for p in model.global_parameters()]
+    config = OptimConfig(steps=2, num_frames=4, render_size=32, passes="two", constant_lr=True, lr_global=0.1)
+    optimise(sketch, model, _PullRight(), [], config)
+    after = list(model.global_parameters())
+    assert all(torch.equal(a, b) for a, b in zip(before, after))
+    assert all(p.grad is None for p in model.parameters())
+
+
+def test_non_finite_loss_stops_and_keeps_last_checkpoint(tmp_path):
+    sketch = _line_sketch()
+    model = build_motion_model("field", sketch, 4)
+    config = OptimConfig(steps=5, num_frames=4, render_size=32, checkpoint_every=1)
+    with pytest.raises(NonFiniteLossError, match="step 2"):
+        optimise(sketch, model, _PullRight(nan_at=2), [], config, run_dir=tmp_path)
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    assert state["step"] == 2
+    assert all(torch.isfinite(v).all() for v in state["model"].values())
