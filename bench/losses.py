@@ -4,15 +4,15 @@
 
 Synthetic sketches with P = 64 (16 one-segment strokes, LiveSketch's usual input), 500 and 2000
 control points (four-segment strokes, shared joints) at F = 24 frames, plus P = 500 at F = 12 and
-48 to show the scaling in F. Times are the median of ``--repeats`` runs after warm-up, in ms, on
-the CPU with ``--threads`` threads. The LiveSketch network is only timed where its parameter count
+48 to show the scaling in F. Times are the best of ``--repeats`` runs after warm-up (the least
+disturbed by other processes on a shared machine), wall clock in ms, on the CPU with ``--threads``
+threads. The LiveSketch network is only timed where its parameter count
 is below ``--max-livesketch-params`` (its flat layers need ~4 bytes × 3 per parameter with gradients).
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 import numpy as np
@@ -51,7 +51,7 @@ def time_ms(fn, repeats: int) -> float:
         start = time.perf_counter()
         fn()
         samples.append((time.perf_counter() - start) * 1000)
-    return statistics.median(samples)
+    return min(samples)
 
 
 def bench_regularisers(sketch: Sketch, frames: int, repeats: int) -> dict[str, float]:
@@ -105,7 +105,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
 
     cases = [(64, 24), (500, 24), (2000, 24), (500, 12), (500, 48)]
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, median of {args.repeats} runs, forward + backward, ms")
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, best of {args.repeats} runs, forward + backward, ms")
     print(f"{'P':>5} {'F':>3} {'S':>4} {'K':>4} {'T':>5} | {'L_LA':>7} {'L_ARAP':>7} {'both':>7} {'us/(P·F)':>8} {'L_LA aff':>8} |"
           f" {'field ms':>8} {'field params':>12} | {'livesketch ms':>13} {'livesketch params':>17}")
     for num_points, frames in cases:

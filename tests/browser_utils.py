@@ -53,32 +53,43 @@ def skip_reason() -> str | None:
 
 
 @contextlib.contextmanager
-def chromium_context(viewport: tuple[int, int] = (1200, 900)) -> Iterator[object]:
-    """A Playwright browser context of the system's headless Chromium with a fresh, temporary profile."""
+def playwright_driver() -> Iterator[object]:
+    """Playwright's driver (``sync_playwright()``); one per process at a time, contexts come from it."""
     from playwright.sync_api import sync_playwright
 
+    with sync_playwright() as playwright:
+        yield playwright
+
+
+@contextlib.contextmanager
+def chromium_context(playwright: object | None = None, viewport: tuple[int, int] = (1200, 900), bypass_csp: bool = False) -> Iterator[object]:
+    """A Playwright browser context of the system's headless Chromium with a fresh, temporary profile.
+
+    ``playwright``: a driver from :func:`playwright_driver` (default: a new one for this context;
+    the sync API allows only one at a time, so open several contexts from one driver).
+    ``bypass_csp`` ignores pages' Content-Security-Policy, so that a reference the policy would
+    block still shows up as a request. Pages prefer reduced motion and are offline.
+    """
     executable = find_chromium()
     if executable is None:  # callers skip first; this is a guard
         raise RuntimeError("no Chromium executable found")
-    profile = tempfile.mkdtemp(prefix="sketchmotion-chromium-")
-    try:
-        with sync_playwright() as playwright:
-            context = playwright.chromium.launch_persistent_context(
-                profile,
-                executable_path=executable,
-                headless=True,
-                args=list(CHROMIUM_ARGS),
-                viewport={"width": viewport[0], "height": viewport[1]},
-                device_scale_factor=1,
-                reduced_motion="reduce",
-                offline=True,
-            )
-            try:
-                yield context
-            finally:
-                context.close()
-    finally:
-        shutil.rmtree(profile, ignore_errors=True)
+    with contextlib.ExitStack() as stack:
+        driver = playwright if playwright is not None else stack.enter_context(playwright_driver())
+        profile = tempfile.mkdtemp(prefix="sketchmotion-chromium-")
+        stack.callback(shutil.rmtree, profile, ignore_errors=True)
+        context = driver.chromium.launch_persistent_context(  # type: ignore[attr-defined]
+            profile,
+            executable_path=executable,
+            headless=True,
+            args=list(CHROMIUM_ARGS),
+            viewport={"width": viewport[0], "height": viewport[1]},
+            device_scale_factor=1,
+            reduced_motion="reduce",
+            offline=True,
+            bypass_csp=bypass_csp,
+        )
+        stack.callback(context.close)
+        yield context
 
 
 def screenshot_rgb(locator: object) -> np.ndarray:

@@ -19,6 +19,7 @@ from browser_utils import (
     chromium_context,
     file_url,
     ink_iou,
+    playwright_driver,
     sample_animation,
     screenshot_rgb,
     skip_reason,
@@ -37,8 +38,14 @@ def anim():
 
 
 @pytest.fixture(scope="module")
-def browser():
-    with chromium_context() as context:
+def driver():
+    with playwright_driver() as playwright:
+        yield playwright
+
+
+@pytest.fixture(scope="module")
+def browser(driver):
+    with chromium_context(driver) as context:
         yield context
 
 
@@ -136,3 +143,20 @@ def test_html_preview_plays_and_pauses(tmp_path, anim, page):
     page.wait_for_timeout(150)  # ~9 frames at 60 fps had it kept playing
     assert page.evaluate("window.sketchmotion.frame()") == held
     assert _only_local(page.requests)
+
+
+def test_html_preview_requests_nothing_even_without_its_csp(tmp_path, anim, driver):
+    """The page's own policy would block any fetch; with it bypassed, still nothing is requested
+    beyond the file itself, while an external reference added to the page is seen."""
+    (path,) = write_outputs(anim, [tmp_path / "preview.html"], size=200, svg_interpolation="linear")
+    with chromium_context(driver, bypass_csp=True) as context:
+        page = context.new_page()
+        requests: list[str] = []
+        page.on("request", lambda request: requests.append(request.url))
+        page.goto(file_url(path))
+        page.evaluate("v => window.sketchmotion.show(v)", 2)
+        page.wait_for_timeout(100)
+        assert requests == [file_url(path)], requests
+        page.evaluate("() => { const img = new Image(); img.src = 'http://127.0.0.1:9/probe.png'; document.body.append(img); }")
+        page.wait_for_timeout(200)
+        assert any(url.startswith("http://127.0.0.1:9/") for url in requests), requests

@@ -16,16 +16,6 @@ from .polynomial import bezier_to_power, norm_minima, polyval
 from .quadrature import broken_rule, composite_gauss_legendre
 
 
-def safe_norm(vectors: torch.Tensor, eps: float = 1e-12) -> torch.Tensor:
-    """Euclidean norm over the last axis with a finite (zero) gradient at the zero vector.
-
-    ``vectors: (..., D)`` -> ``(...)``. Norms below ``eps`` are clamped to ``eps`` (a degenerate,
-    zero-length segment gets length ``eps`` and zero gradient instead of NaN).
-    """
-    squared = (vectors * vectors).sum(dim=-1)
-    return torch.sqrt(torch.clamp(squared, min=eps * eps))
-
-
 def derivative_control_points(ctrl: torch.Tensor) -> torch.Tensor:
     """Bézier control points of ``f′``: ``ctrl: (..., 4, 2)`` -> ``(..., 3, 2)`` (``3 (p_{j+1} − p_j)``)."""
     return 3.0 * (ctrl[..., 1:, :] - ctrl[..., :-1, :])

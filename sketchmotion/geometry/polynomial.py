@@ -65,12 +65,12 @@ def _norm_derivative_coefficients(ctrl: torch.Tensor) -> tuple[torch.Tensor, tor
     return half, second
 
 
-def norm_minima(ctrl: torch.Tensor, count: int, grid: int = 32, newton_steps: int = 4, differentiable: bool = True) -> torch.Tensor:
+def norm_minima(ctrl: torch.Tensor, count: int, grid: int = 16, newton_steps: int = 4, differentiable: bool = True) -> torch.Tensor:
     """Interior local minima of ``|Q(u)|`` on (0, 1) for a vector polynomial ``Q`` in Bézier form.
 
     ``|Q|²`` has derivative ``2 Q·Q′``; its − to + sign changes on a ``grid``-cell grid are
     bracketed, then refined by regula falsi and ``newton_steps`` Newton steps kept inside the cell
-    (in float64). Minima closer together than one cell may be merged or missed (then ``|Q|`` barely
+    (in float64, float32 on MPS). Minima closer together than one cell may be merged or missed (then ``|Q|`` barely
     varies there).
 
     Args:
@@ -84,16 +84,18 @@ def norm_minima(ctrl: torch.Tensor, count: int, grid: int = 32, newton_steps: in
         ``(..., count)`` parameters in [0, 1], ascending among those found; missing ones are 0
         (and carry no gradient).
     """
+    # float64 where the device has it (MPS does not)
+    work = torch.float32 if ctrl.device.type == "mps" else torch.float64
     with torch.no_grad():
-        half, second = _norm_derivative_coefficients(ctrl.detach().to(torch.float64))
-        u = torch.linspace(0.0, 1.0, grid + 1, dtype=torch.float64, device=ctrl.device)
+        half, second = _norm_derivative_coefficients(ctrl.detach().to(work))
+        u = torch.linspace(0.0, 1.0, grid + 1, dtype=work, device=ctrl.device)
         values = polyval(half, u.expand(half.shape[:-1] + (grid + 1,)))
         rising = (values[..., :-1] < 0) & (values[..., 1:] >= 0)  # (..., grid)
         # the first ``count`` rising cells: highest score = smallest cell index
-        score = rising.to(torch.float64) * (grid - torch.arange(grid, dtype=torch.float64, device=ctrl.device))
+        score = rising.to(work) * (grid - torch.arange(grid, dtype=work, device=ctrl.device))
         best, cell = torch.topk(score, min(count, grid), dim=-1)
         found = best > 0
-        lo = cell.to(torch.float64) / grid
+        lo = cell.to(work) / grid
         hi = lo + 1.0 / grid
         v_lo = torch.gather(values[..., :-1], -1, cell)
         v_hi = torch.gather(values[..., 1:], -1, cell)

@@ -7,6 +7,8 @@ kinks sit on piece ends instead of between nodes.
 
 from __future__ import annotations
 
+import functools
+
 import torch
 
 from .bezier import gauss_legendre
@@ -16,17 +18,24 @@ def composite_gauss_legendre(order: int, pieces: int = 1, device=None, dtype=tor
     """Composite Gauss–Legendre rule on [0, 1].
 
     ``[0, 1]`` is cut into ``pieces`` equal intervals, each integrated with an ``order``-point rule.
+    Built once in float64 on the CPU and cached per (order, pieces, device, dtype); do not modify
+    the returned tensors in place.
 
     Returns:
         nodes ``(pieces * order,)`` in (0, 1) ascending and weights ``(pieces * order,)`` summing to 1.
     """
     if order < 1 or pieces < 1:
         raise ValueError(f"order and pieces must be >= 1, got {order}, {pieces}")
-    nodes, weights = gauss_legendre(order, device=device, dtype=torch.float64)
-    starts = torch.arange(pieces, device=device, dtype=torch.float64) / pieces
+    return _cached_rule(int(order), int(pieces), torch.device(device) if device is not None else torch.device("cpu"), dtype)
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_rule(order: int, pieces: int, device: torch.device, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
+    nodes, weights = gauss_legendre(order, dtype=torch.float64)
+    starts = torch.arange(pieces, dtype=torch.float64) / pieces
     all_nodes = (starts[:, None] + nodes[None, :] / pieces).reshape(-1)
     all_weights = (weights[None, :] / pieces).expand(pieces, -1).reshape(-1)
-    return all_nodes.to(dtype), all_weights.to(dtype)
+    return all_nodes.to(device, dtype), all_weights.to(device, dtype)
 
 
 def broken_rule(breaks: torch.Tensor, nodes: torch.Tensor, weights: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -26,7 +26,6 @@ from __future__ import annotations
 import torch
 
 from .affine import polar_decompose, rotation_matrices, wrap_angle
-from .bezier import bernstein, bernstein_derivative
 from .polynomial import bezier_to_power, norm_minima, polyval
 from .quadrature import broken_rule, composite_gauss_legendre
 
@@ -98,10 +97,12 @@ def cubic_surface_area(ctrl: torch.Tensor, ctrl_velocity: torch.Tensor, time_wei
         ``(...)`` area in px².
     """
     nodes, weights = composite_gauss_legendre(order, pieces, device=ctrl.device, dtype=ctrl.dtype)
-    tangent = torch.einsum("nj,...jd->...nd", bernstein_derivative(nodes), ctrl)  # (..., N_t, N_u, 2)
-    velocity = torch.einsum("nj,...jd->...nd", bernstein(nodes), ctrl_velocity)
-    integrand = cross2d(tangent, velocity).abs()  # (..., N_t, N_u)
-    return torch.einsum("...tn,t,n->...", integrand, time_weights.to(integrand), weights)
+    tangent = bezier_to_power(3.0 * (ctrl[..., 1:, :] - ctrl[..., :-1, :]))  # (..., N_t, 3, 2)
+    velocity = bezier_to_power(ctrl_velocity)  # (..., N_t, 4, 2)
+    cross = polyval(tangent[..., 0], nodes) * polyval(velocity[..., 1], nodes) - polyval(tangent[..., 1], nodes) * polyval(
+        velocity[..., 0], nodes
+    )  # (..., N_t, N_u)
+    return ((cross.abs() * weights).sum(-1) * time_weights.to(cross)).sum(-1)
 
 
 def affine_interpolated_controls(

@@ -113,8 +113,7 @@ def arap_energy(
     triangles = triangles.to(points.device)
     start, end = _edge_index(triangles)
     rx, ry = _edge_components(sketch.points.to(points), start, end, triangles.shape[0])
-    weights = torch.sqrt(rx * rx + ry * ry)
-    weights = weights / weights.mean().clamp_min(1e-12) if weights.numel() else weights
+    weights = edge_weights(torch.stack([rx, ry], dim=-1))
     ex, ey = _edge_components(points, start, end, triangles.shape[0])
     return _energy_from_components(ex, ey, rx, ry, weights, variant).sum(-1)
 
@@ -157,6 +156,8 @@ class ARAPLoss(nn.Module):
 
     def forward(self, points: torch.Tensor, affine: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """``points: (F, P, 2)`` canvas px -> ``{"arap": scalar}`` (already × λ_arap)."""
+        if self.config.lambda_arap == 0:
+            return {"arap": points.new_zeros(())}
         energy = self.energy(points)
         total = energy.sum() if self.config.arap_reduction == "sum" else energy.mean()
         return {"arap": self.config.lambda_arap * self.unit**2 * total}

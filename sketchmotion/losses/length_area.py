@@ -19,11 +19,9 @@ from ..svg.sketch import Sketch
 from .config import LossConfig
 
 
-def _check_points(points: torch.Tensor, sketch: Sketch, min_frames: int = 1) -> None:
+def _check_points(points: torch.Tensor, sketch: Sketch) -> None:
     if points.ndim < 2 or points.shape[-2:] != (sketch.num_points, 2):
         raise InputError(f"points must be (..., {sketch.num_points}, 2) for this sketch, got {tuple(points.shape)}")
-    if points.ndim >= 3 and points.shape[-3] < min_frames:
-        raise InputError(f"need at least {min_frames} frames, got {points.shape[-3]}")
 
 
 def sum_per_stroke(per_segment: torch.Tensor, segment_stroke: torch.Tensor, num_strokes: int) -> torch.Tensor:
@@ -121,7 +119,8 @@ class LengthAreaLoss(nn.Module):
 
     Lengths are rescaled to px of a ``config.reference_canvas`` (256) canvas — × 256 / canvas_size —
     and areas to px² of it — × (256 / canvas_size)² — so the paper's weights (0.1, 1e-5) mean the
-    same at any canvas size. Terms are scalars already multiplied by their λ; both are
+    same at any canvas size. Terms are scalars already multiplied by their λ (a term whose λ is 0
+    is not computed and returned as 0); both are
     differentiable w.r.t. ``points`` (and ``affine`` with ``area_interpolation="affine"``). Move it
     with ``.to(device, dtype)`` beside the model.
     """
@@ -145,20 +144,22 @@ class LengthAreaLoss(nn.Module):
     def forward(self, points: torch.Tensor, affine: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """``points: (F, P, 2)`` canvas px, ``affine: (F, 2, 3) | None`` -> ``{"length": (), "area": ()}``."""
         _check_points(points, self.sketch)
-        cfg = self.config
-        lengths = self._lengths(points)  # (F, K)
-        length_term = points.new_zeros(())
-        if cfg.length_mode in ("consecutive", "both"):
-            length_term = length_term + (lengths[..., 1:, :] - lengths[..., :-1, :]).abs().sum()
-        if cfg.length_mode in ("initial", "both"):
-            length_term = length_term + (lengths - self.rest_lengths.to(lengths)).abs().sum()
-        if points.ndim < 3:
+        if points.ndim != 3:
             raise InputError(f"points must be (F, P, 2), got {tuple(points.shape)}")
-        area = _swept_area(
-            points, self.segments, self.segment_stroke, self.sketch.num_strokes, self.rest,
-            affine if cfg.area_interpolation == "affine" else None,
-            cfg.area_order, cfg.area_pieces, cfg.area_time_order, cfg.area_split,
-        ).sum()
+        cfg = self.config
+        length_term = area = points.new_zeros(())
+        if cfg.lambda_length > 0:  # a zero weight costs nothing (ablation presets)
+            lengths = self._lengths(points)  # (F, K)
+            if cfg.length_mode in ("consecutive", "both"):
+                length_term = length_term + (lengths[1:] - lengths[:-1]).abs().sum()
+            if cfg.length_mode in ("initial", "both"):
+                length_term = length_term + (lengths - self.rest_lengths.to(lengths)).abs().sum()
+        if cfg.lambda_area > 0:
+            area = _swept_area(
+                points, self.segments, self.segment_stroke, self.sketch.num_strokes, self.rest,
+                affine if cfg.area_interpolation == "affine" else None,
+                cfg.area_order, cfg.area_pieces, cfg.area_time_order, cfg.area_split,
+            ).sum()
         return {
             "length": cfg.lambda_length * self.unit * length_term,
             "area": cfg.lambda_area * self.unit**2 * area,

@@ -6,7 +6,7 @@
 ============  =======================================  ===============================
 kind          parameters (H = 128)                     notes
 ============  =======================================  ===============================
-livesketch    ≈ 2·F·P·H² (50.8 M at P = 64, F = 24)    LiveSketch's architecture
+livesketch    ≈ 2·F·P·H² (50.9 M at P = 64, F = 24)    LiveSketch's architecture
 field         0.22 M, independent of P and F            shared per-point MLP + context
 ============  =======================================  ===============================
 

@@ -16,8 +16,8 @@ Architecture (Gal et al., "Breathing Life Into Sketches Using Text-to-Video Prio
 
 Output ``points = centre + M (rest − centre) + t + local``.
 
-The two flat Linear layers hold ``2·N·H·H`` weights: 50.8 M parameters for a 16-stroke sketch
-(P = 64) at 24 frames, ~390 M at P = 500 (:meth:`LiveSketchMotion.count_parameters` counts without
+The two flat Linear layers hold ``2·N·H·H`` weights: 50.9 M parameters for a 16-stroke sketch
+(P = 64) at 24 frames, 397 M at P = 500 (:meth:`LiveSketchMotion.count_parameters` counts without
 building). Use the ``field`` network for large sketches.
 
 Differences from the reference code, on purpose:

@@ -25,10 +25,13 @@ def rasterize_dense(
     opacity: torch.Tensor | None = None,
     segment_stroke: torch.Tensor | None = None,
     tolerance: float = DEFAULT_TOLERANCE,
+    rows: tuple[int, int] | None = None,
 ) -> torch.Tensor:
     """Same arguments and result as :func:`~sketchmotion.render.rasterize`: ``(F, size, size)``.
 
-    Differentiable through autograd w.r.t. ``points`` and tensor ``widths``.
+    ``rows = (first, end)`` renders only those pixel rows, ``(F, end - first, size)``: the same
+    values, in bounded memory (a benchmark sums losses over row blocks). Differentiable through
+    autograd w.r.t. ``points`` and tensor ``widths``.
     """
     poly = sample_polyline(
         points, segments, widths, size, canvas_size=canvas_size, edge=edge, opacity=opacity,
@@ -36,8 +39,10 @@ def rasterize_dense(
     )
     device, dtype = poly.vertices.device, poly.vertices.dtype
     num_frames, num_strokes = poly.num_frames, poly.num_strokes
+    row_first, row_end = (0, size) if rows is None else (int(rows[0]), int(rows[1]))
+    num_rows = row_end - row_first
     if poly.num_pieces == 0 or num_frames == 0:
-        return poly.vertices.sum() * 0.0 + torch.zeros(num_frames, size, size, device=device, dtype=dtype)
+        return poly.vertices.sum() * 0.0 + torch.zeros(num_frames, num_rows, size, device=device, dtype=dtype)
 
     # lay pieces out as (F, K, M): rank of each piece within its (frame, stroke) group
     group = poly.piece_frame * num_strokes + poly.piece_stroke
@@ -60,7 +65,7 @@ def rasterize_dense(
     start, end = start.view(*shape, 2), end.view(*shape, 2)
 
     centres = torch.arange(size, device=device, dtype=dtype) + 0.5
-    yy, xx = torch.meshgrid(centres, centres, indexing="ij")
+    yy, xx = torch.meshgrid(centres[row_first:row_end], centres, indexing="ij")
     pixel = torch.stack([xx.reshape(-1), yy.reshape(-1)], dim=-1)[None, :, None, None, :]  # (1, HW, 1, 1, 2)
     u = end - start
     w = pixel - start  # (F, HW, K, M, 2)
@@ -71,7 +76,7 @@ def rasterize_dense(
     # clamped so that sqrt has a finite derivative (coverage is flat on the centre line anyway)
     dist = nearest.values.clamp_min(1e-30).sqrt()
     index = nearest.indices[..., None]
-    stroke_radius = torch.gather(radius.view(shape).expand(-1, size * size, -1, -1), 3, index)[..., 0]
-    stroke_opacity = torch.gather(opacity_.view(shape).expand(-1, size * size, -1, -1), 3, index)[..., 0]
+    stroke_radius = torch.gather(radius.view(shape).expand(-1, num_rows * size, -1, -1), 3, index)[..., 0]
+    stroke_opacity = torch.gather(opacity_.view(shape).expand(-1, num_rows * size, -1, -1), 3, index)[..., 0]
     clear = (1.0 - stroke_opacity) + stroke_opacity * stroke_clearance(dist, stroke_radius, edge)
-    return (1.0 - clear.prod(dim=-1)).view(num_frames, size, size)
+    return (1.0 - clear.prod(dim=-1)).view(num_frames, num_rows, size)
