@@ -24,7 +24,7 @@ def register(app: typer.Typer) -> None:
 
 @guarded
 def inspect(
-    target: Annotated[Path, typer.Argument(help="The SVG sketch to inspect.", show_default=False)],
+    target: Annotated[Path, typer.Argument(help="The SVG sketch, or a run folder written by `animate`, to inspect.", show_default=False)],
     output: Annotated[
         Optional[Path],
         typer.Option("--output", "-o", help="Also write a picture of the strokes, control points and mesh (.png or .svg)."),
@@ -41,11 +41,75 @@ def inspect(
         Optional[int],
         typer.Option("--size", min=16, max=8192, help="Width of the PNG picture in px (default: twice the canvas, at least 512)."),
     ] = None,
+    pictures: Annotated[
+        bool, typer.Option("--pictures", help="Run folder: (re)write losses.png, motion.png and filmstrip.png into it.")
+    ] = False,
 ) -> None:
-    """Show the strokes, control points, Delaunay mesh and canvas mapping of an SVG sketch."""
+    """Show the strokes, control points, Delaunay mesh and canvas mapping of an SVG sketch, or summarise a run folder."""
     if target.is_dir():
-        raise InputError(f"{target} is a folder; inspect takes an SVG file")
+        _inspect_run(target, as_json, pictures)
+        return
     _inspect_svg(target, output, as_json, canvas, max_segment_length, size)
+
+
+RUN_PICTURES = ("losses.png", "motion.png", "filmstrip.png")
+
+
+def _inspect_run(run_dir: Path, as_json: bool, pictures: bool) -> None:
+    from sketchmotion.animation import Animation
+    from sketchmotion.evaluation import motion_metrics
+    from sketchmotion.pipeline import ANIMATION_NAME, HISTORY_NAME, load_run_config
+
+    if not (run_dir / ANIMATION_NAME).is_file():
+        raise InputError(f"{run_dir} is not a run folder (no {ANIMATION_NAME}); inspect takes an SVG file or a run folder")
+    animation = Animation.load(run_dir / ANIMATION_NAME)
+    config = load_run_config(run_dir)
+    history_path = run_dir / HISTORY_NAME
+    history = json.loads(history_path.read_text()) if history_path.is_file() else []
+    written: list[str] = []
+    if pictures:
+        from sketchmotion.writers.plots import write_run_pictures
+
+        written = [str(p) for p in write_run_pictures(run_dir)]
+    metrics = motion_metrics(animation)
+    last = {k: v for k, v in (history[-1] if history else {}).items() if k != "step"}
+    facts = {
+        "run_dir": str(run_dir),
+        "sketch": config.sketch,
+        "prompt": config.prompt,
+        "target": config.target,
+        "preset": config.preset,
+        "motion": config.motion_kind,
+        "schedule": config.optim.regularizer_schedule,
+        "steps_done": len(history),
+        "steps": config.optim.steps,
+        "frames": animation.num_frames,
+        "fps": animation.fps,
+        "final_terms": last,
+        "motion_metrics": {k: v for k, v in metrics.items() if k != "per_frame"},
+        "pictures": [str(run_dir / name) for name in RUN_PICTURES if (run_dir / name).is_file()],
+        "written": written,
+    }
+    if as_json:
+        typer.echo(json.dumps(facts, indent=2))
+        return
+    table = Table(title=f"run {escape(str(run_dir))}", show_header=False, title_justify="left")
+    table.add_column("fact", style="bold")
+    table.add_column("value")
+    for key in ("sketch", "prompt", "target", "preset", "motion", "schedule"):
+        if facts[key]:
+            table.add_row(key, escape(str(facts[key])))
+    table.add_row("steps", f"{facts['steps_done']} / {facts['steps']}")
+    table.add_row("frames", f"{animation.num_frames} at {animation.fps:g} fps")
+    if last:
+        table.add_row("last step", escape("  ".join(f"{k} {v:.4g}" for k, v in last.items())))
+    for key, value in facts["motion_metrics"].items():
+        table.add_row(key.replace("_", " "), f"{value:.4g}" if isinstance(value, (int, float)) else escape(str(value)))
+    for picture in facts["pictures"]:
+        table.add_row("picture", escape(picture))
+    console.print(table)
+    if not facts["pictures"]:
+        console.print("no pictures yet: run with --pictures to write losses.png, motion.png and filmstrip.png")
 
 
 def _inspect_svg(

@@ -180,6 +180,9 @@ def animate(
             f"interrupted at step {result.step}/{config.optim.steps}; saved {run_dir / ANIMATION_NAME}; "
             f"continue with: sketchmotion animate --resume {run_dir}"
         )
+    from .writers.plots import write_run_pictures
+
+    write_run_pictures(run_dir)
     written = write_outputs(animation, list(outputs), size=export_size) if outputs else []
     return AnimateResult(animation, run_dir, written, result)
 

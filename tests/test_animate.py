@@ -61,6 +61,17 @@ def test_animate_end_to_end_through_cli(tiny_model, tmp_path):
         assert {"sds", "length", "area", "arap"} <= row.keys()
     config = json.loads((run_dir / "config.json").read_text())
     assert config["optim"]["steps"] == 3 and config["preset"] == "paper"
+    for picture in ("losses.png", "motion.png", "filmstrip.png"):
+        assert (run_dir / picture).stat().st_size > 0
+    # inspect of a run folder summarises it and rewrites the pictures on request
+    (run_dir / "motion.png").unlink()
+    shown = _cli("inspect", run_dir, "--json", "--pictures")
+    assert shown.exit_code == 0, shown.output
+    facts = json.loads(shown.stdout)
+    assert facts["steps_done"] == 3 and facts["prompt"] == "a galloping horse"
+    assert facts["motion_metrics"]["motion_magnitude"] > 0
+    assert (run_dir / "motion.png").exists()
+    assert _cli("inspect", tmp_path).exit_code == 2  # a folder that is not a run
 
 
 def _small_config(tiny_model: Path, preset: str = "paper", steps: int = 4) -> RunConfig:

@@ -266,3 +266,17 @@ def test_livesketch_canvas_input_normalisation_changes_only_inputs(two_stroke_sk
     b = build_motion_model("livesketch", two_stroke_sketch, FRAMES, MotionConfig(input_normalisation="canvas"))
     assert torch.allclose(b.centred_input() * 256, a.centred_input())
     assert not torch.allclose(a().points, b().points)
+
+
+@pytest.mark.slow
+def test_livesketch_at_realistic_size():
+    """16 one-segment strokes (64 points) at 24 frames: ~51 M parameters, as the issue states."""
+    sketch = _sketch(16)
+    model = build_motion_model("livesketch", sketch, 24)
+    assert model.num_parameters == LiveSketchMotion.count_parameters(64, 24)
+    assert 50e6 < model.num_parameters < 52e6
+    out = model()
+    assert out.points.shape == (24, 64, 2)
+    assert (out.points - sketch.points).norm(dim=-1).max() < 0.5
+    out.points.sum().backward()
+    assert all(p.grad is not None for p in model.parameters())

@@ -115,7 +115,7 @@ class LiveSketchMotion(MotionModel):
         return shared + local + global_ + heads
 
     def features(self) -> torch.Tensor:
-        """``(F·P·H,)`` the flattened shared features (projection + positional encoding)."""
+        """``(1, F·P·H)`` the flattened shared features (projection + positional encoding)."""
         frames, points, hidden = self.num_frames, self.num_points, self.config.hidden
         positional = self.positional
         if self.config.positional_dropout > 0 and self.training:

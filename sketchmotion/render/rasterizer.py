@@ -36,8 +36,11 @@ import torch
 from .polyline import DEFAULT_TOLERANCE, Polyline, sample_polyline
 from .profile import profile_with_derivatives
 
-DEFAULT_PAIR_BUDGET = 1 << 21
-"""Most (pixel, piece) pairs, and buffer entries, handled at once (about 16 MB per int64 temporary)."""
+DEFAULT_PAIR_BUDGET = 1 << 19
+"""Most (pixel, piece) pairs, and buffer entries, handled at once (4 MB per int64 temporary).
+
+Measured on 24 frames of 40 strokes: 2**18 to 2**20 run equally fast (smaller chunks stay in
+cache), 2**21 is 15 % slower and its peak memory 25 MB higher."""
 
 _NO_PIECE = torch.iinfo(torch.int64).max
 
@@ -64,10 +67,13 @@ def rasterize(
         widths: ``(S,)`` tensor or a number, full stroke width in canvas px.
         size: output side ``H = W`` in px; points and widths are scaled by ``size / canvas_size``.
         canvas_size: side of the canvas the points are given in, px.
-        edge: width of the smooth anti-aliasing band in **output** px. Gradients reach only
-            ``edge / 2`` beyond a stroke's border, so a larger edge (e.g. 2-4 px early in an
-            optimisation, then 1) lets strokes feel image gradients from farther away.
+        edge: width of the anti-aliasing band (a linear ramp across the stroke border) in
+            **output** px. Gradients reach only ``edge / 2`` beyond a stroke's border, so a larger
+            edge (e.g. 2-4 px early in an optimisation, then 1) lets strokes feel image gradients
+            from farther away. 1 matches an SVG renderer.
         opacity: ``(S,)`` in [0, 1], or ``None`` for opaque strokes; not differentiable.
+            Segments of one stroke should share width and opacity (a pixel takes those of the
+            stroke's piece nearest to it).
         segment_stroke: ``(S,)`` long stroke of every segment; ``None`` infers strokes from shared
             joints (a segment starting on the previous segment's end point continues its stroke).
         tolerance: largest polyline-to-curve distance in output px.
@@ -137,10 +143,10 @@ class _PolylineCoverage(torch.autograd.Function):
         vertex_shape, radius_shape = ctx.shapes
         grad_vertices = grad_radius = None
         # d loss / d coverage_k of each band entry, already times d ink / d coverage_k
-        grad_c = grad_coverage.reshape(-1)[pixel]
+        grad_c = grad_coverage.reshape(-1).index_select(0, pixel)
         if ctx.needs_input_grad[0]:
             grad_d = (grad_c * weight_d)[:, None] * normal  # d loss / d (pixel - nearest point)
-            start = piece_start[piece]
+            start = piece_start.index_select(0, piece)
             grad_vertices = grad_coverage.new_zeros(vertex_shape)
             # d distance / d a = -(1 - t) n, d distance / d b = -t n  (t: nearest-point parameter)
             grad_vertices.index_add_(0, torch.cat([start, start + 1]),
@@ -199,10 +205,10 @@ def _forward(vertices, piece_radius, piece_start, piece_frame, piece_stroke, pie
             box_lo[groups], box_size[groups],
         )
         piece = kept[chunk_begin:chunk_end].index_select(0, winner)
-        band = _shade(vertices, piece_start, piece, pixel_x, pixel_y, piece_radius, piece_opacity, edge)
+        clear, band_idx, band = _shade(vertices, piece_start, piece, pixel_x, pixel_y, piece_radius, piece_opacity, edge)
         pixel = piece_frame.index_select(0, piece) * num_pixels + pixel_y * size + pixel_x
-        clear_log.index_add_(0, pixel, torch.log(band["clear"]))
-        bands.append((pixel, piece, band))
+        clear_log.index_add_(0, pixel, torch.log(clear))
+        bands.append((pixel.index_select(0, band_idx), piece.index_select(0, band_idx), clear.index_select(0, band_idx), band))
 
     clear = torch.exp(clear_log)
     coverage = (1.0 - clear).view(num_frames, size, size)
@@ -210,13 +216,10 @@ def _forward(vertices, piece_radius, piece_start, piece_frame, piece_stroke, pie
         return coverage, empty_band
     pixel = torch.cat([b[0] for b in bands])
     piece = torch.cat([b[1] for b in bands])
-    band = {key: torch.cat([b[2][key] for b in bands]) for key in bands[0][2]}
-    idx = torch.nonzero((band["dcdd"] != 0) | (band["dcdr"] != 0)).squeeze(1)
-    pixel, piece = pixel.index_select(0, idx), piece.index_select(0, idx)
-    band = {key: value.index_select(0, idx) for key, value in band.items()}
-    # d ink / d coverage_k = opacity_k * prod_{j != k} (1 - a_k) = opacity_k * T / (1 - a_k); in
+    own_clear = torch.cat([b[2] for b in bands])
+    band = {key: torch.cat([b[3][key] for b in bands]) for key in bands[0][3]}
+    # d ink / d coverage_k = opacity_k * prod_{j != k} (1 - a_j) = opacity_k * T / (1 - a_k); in
     # the band 1 - a_k > 0, and the clearance is computed without cancellation
-    own_clear = band["clear"]
     others = torch.where(own_clear > 0, clear.index_select(0, pixel) / own_clear.clamp_min(torch.finfo(dtype).tiny), torch.zeros_like(own_clear))
     scale = others * band["opacity"]
     return coverage, (pixel, piece, scale * band["dcdd"], scale * band["dcdr"], band["t"], torch.stack([band["normal_x"], band["normal_y"]], dim=1))
@@ -256,11 +259,11 @@ def _row_spans(start_xy, end_xy, reach, first, last, size):
 
     ``start_xy, end_xy: (N, 2)`` output px; ``reach: (N,)`` px; ``first, last: (N, 2)`` long, the
     piece's pixel box. The ink region of a piece is a stadium (convex), so each row of it is one
-    interval: the union of the row's intervals in the two end discs and in the rectangle around the
-    segment. Returns ``(N, G)`` tensors (``G`` = tallest box, row ``r`` is pixel row
-    ``first_y + r``): ``count`` (0 for empty rows), ``col`` (first column), ``along`` and
-    ``across`` (the pixel at ``col`` in the piece's frame: distance along the piece from its
-    start, signed distance from its line), plus ``(N, 1)`` ``dir_x``, ``dir_y``, ``length``.
+    interval: the hull of the row's intervals in the two end discs and in the rectangle around
+    the segment. Returns ``(N, G)`` tensors (``G`` = tallest box, row ``r`` is pixel row
+    ``first_y + r``): ``count`` (0 for empty rows), ``col`` (first column), and ``geometry``
+    ``(N, G, 5)``: at the first pixel, the distance along the piece from its start and the signed
+    distance from its line, then the piece's unit direction (x, y) and its length.
     """
     dtype = start_xy.dtype
     tall = max(int((last[:, 1] - first[:, 1]).max()) + 1, 1)
@@ -275,7 +278,6 @@ def _row_spans(start_xy, end_xy, reach, first, last, size):
     dir_x = torch.where(degenerate, torch.ones_like(length), ux * inv_length)
     dir_y = uy * inv_length
     row_y = first[:, 1:2] + rows  # (N, G) pixel row
-    in_box = row_y <= last[:, 1:2]
     centre_y = row_y.to(dtype) + 0.5
     inf = torch.full_like(centre_y, float("inf"))
 
@@ -285,45 +287,34 @@ def _row_spans(start_xy, end_xy, reach, first, last, size):
         inside = half2 > 0
         return torch.where(inside, cx - half, inf), torch.where(inside, cx + half, -inf)
 
-    left_a, right_a = disc(ax, ay)
-    left_b, right_b = disc(bx, by)
-    # rectangle: 0 <= (x - ax) dir_x + dy dir_y <= length and |(x - ax) dir_y - dy dir_x| < radius
+    # rectangle: 0 <= (x - ax) dir_x + dy dir_y <= length and |(x - ax) dir_y - dy dir_x| < radius;
+    # a zero coefficient is nudged to 1e-20 so that the bounds become +-inf-like, not NaN
     dy = centre_y - ay
     along0 = dy * dir_y
     across0 = dy * dir_x
 
     def slab(coef, low, high):
-        # {x : low < (x - ax) * coef < high}; all x or none when coef is 0
-        safe = torch.where(coef.abs() > 1e-12, coef, torch.ones_like(coef))
-        t1, t2 = low / safe, high / safe
-        lo_x, hi_x = torch.minimum(t1, t2) + ax, torch.maximum(t1, t2) + ax
-        flat = (coef.abs() <= 1e-12).expand_as(lo_x)
-        holds = (low < 0) & (high > 0)
-        lo_x = torch.where(flat, torch.where(holds, -inf, inf), lo_x)
-        hi_x = torch.where(flat, torch.where(holds, inf, -inf), hi_x)
-        return lo_x, hi_x
+        inv = 1.0 / torch.where(coef.abs() < 1e-20, torch.full_like(coef, 1e-20), coef)
+        t1, t2 = low * inv, high * inv
+        return torch.minimum(t1, t2) + ax, torch.maximum(t1, t2) + ax
 
     lo1, hi1 = slab(dir_x, -along0, length - along0)
     lo2, hi2 = slab(dir_y, across0 - radius, across0 + radius)
     left_r, right_r = torch.maximum(lo1, lo2), torch.minimum(hi1, hi2)
     empty_r = left_r >= right_r
-    left_r = torch.where(empty_r, inf, left_r)
-    right_r = torch.where(empty_r, -inf, right_r)
-    left = torch.minimum(torch.minimum(left_a, left_b), left_r)
-    right = torch.maximum(torch.maximum(right_a, right_b), right_r)
+    left_a, right_a = disc(ax, ay)
+    left_b, right_b = disc(bx, by)
+    left = torch.minimum(torch.minimum(left_a, left_b), torch.where(empty_r, inf, left_r))
+    right = torch.maximum(torch.maximum(right_a, right_b), torch.where(empty_r, -inf, right_r))
     col_first = torch.ceil((left - 0.5).clamp(-1.0, float(size))).long().clamp_min(0)
     col_last = torch.floor((right - 0.5).clamp(-1.0, float(size))).long().clamp_max(size - 1)
-    count = torch.where(in_box, (col_last - col_first + 1).clamp_min(0), torch.zeros_like(col_first))
+    count = (col_last - col_first + 1).clamp_min(0).masked_fill_(row_y > last[:, 1:2], 0)
     offset_x = col_first.to(dtype) + 0.5 - ax
-    return {
-        "count": count,
-        "col": col_first,
-        "along": offset_x * dir_x + along0,
-        "across": offset_x * dir_y - across0,
-        "dir_x": dir_x,
-        "dir_y": dir_y,
-        "length": length,
-    }
+    geometry = torch.stack(
+        [offset_x * dir_x + along0, offset_x * dir_y - across0, dir_x.expand_as(offset_x), dir_y.expand_as(offset_x), length.expand_as(offset_x)],
+        dim=-1,
+    )
+    return {"count": count, "col": col_first, "geometry": geometry}
 
 
 _LOW_32 = (1 << 32) - 1
@@ -348,36 +339,40 @@ def _nearest_pieces(spans, first, group, box_lo, box_size):
     # buffer slot of a span's first pixel: the group buffers are concatenated, row-major
     box_area = box_size[:, 0] * box_size[:, 1]
     box_base = torch.cumsum(box_area, 0) - box_area
+    piece_lo = box_lo.index_select(0, group)
     width = box_size.index_select(0, group)[:, 0:1]
     rows = torch.arange(tall, device=device)
-    corner = box_base.index_select(0, group)[:, None] - box_lo.index_select(0, group)[:, 0:1]
-    slot0 = corner + (first[:, 1:2] + rows - box_lo.index_select(0, group)[:, 1:2]) * width + spans["col"]
-    slot = slot0.reshape(-1).index_select(0, row_id) + step
+    slot0 = (box_base.index_select(0, group)[:, None] - piece_lo[:, 0:1]) + (first[:, 1:2] + rows - piece_lo[:, 1:2]) * width + spans["col"]
+    slot = slot0.reshape(-1).index_select(0, row_id).add_(step)
 
     # distance^2 to the piece for every pair: along/across move by dir_x/dir_y per column
-    step_f = step.to(spans["along"].dtype)
-    piece_of_row = torch.arange(num, device=device).repeat_interleave(tall).index_select(0, row_id)
-    along = spans["along"].reshape(-1).index_select(0, row_id).addcmul_(step_f, spans["dir_x"][:, 0].index_select(0, piece_of_row))
-    across = spans["across"].reshape(-1).index_select(0, row_id).addcmul_(step_f, spans["dir_y"][:, 0].index_select(0, piece_of_row))
-    beyond = along - along.clamp_min(0.0).minimum(spans["length"][:, 0].index_select(0, piece_of_row))
+    geometry = spans["geometry"].reshape(num * tall, 5).index_select(0, row_id)
+    step_f = step.to(geometry.dtype)
+    along = geometry[:, 0].addcmul(step_f, geometry[:, 2])
+    across = geometry[:, 1].addcmul(step_f, geometry[:, 3])
+    beyond = along - along.clamp_min(0.0).minimum(geometry[:, 4])
     dist2 = across.mul_(across).addcmul_(beyond, beyond)
+    del geometry, along, beyond, step_f
 
     # key = (float32 bits of distance^2, pair index): non-negative floats order like their bit
     # patterns, so the smallest key per slot names the nearest piece (ties broken by index)
     key = dist2.float().view(torch.int32).long().bitwise_left_shift_(32)
     key.bitwise_or_(torch.arange(total, device=device))
+    del dist2
     best = torch.full((int(box_area.sum()),), _NO_PIECE, dtype=torch.long, device=device)
     best.scatter_reduce_(0, slot, key, reduce="amin")
     won = torch.nonzero(best.index_select(0, slot) == key).squeeze(1)
-    winner = piece_of_row.index_select(0, won)
     won_row = row_id.index_select(0, won)
+    winner = torch.div(won_row, tall, rounding_mode="floor")
     x = spans["col"].reshape(-1).index_select(0, won_row) + step.index_select(0, won)
     y = first[:, 1].index_select(0, winner) + won_row - winner * tall
     return winner, x, y
 
 
 def _shade(vertices, piece_start, piece, pixel_x, pixel_y, piece_radius, piece_opacity, edge):
-    """Exact distance, coverage and derivatives for the chosen (pixel, piece) pairs, as 1-D tensors."""
+    """Clearance ``1 - a_k`` of the chosen (pixel, piece) pairs, and what the backward needs for
+    those in the anti-aliasing band: ``(clear (M,), band (B,) long index into the M pairs, dict of
+    (B,) tensors opacity, dcdd, dcdr, t, normal_x, normal_y)``."""
     dtype = vertices.dtype
     first_vertex = piece_start.index_select(0, piece)
     a = vertices.index_select(0, first_vertex)
@@ -386,18 +381,20 @@ def _shade(vertices, piece_start, piece, pixel_x, pixel_y, piece_radius, piece_o
     wx = pixel_x.to(dtype) + (0.5 - a[:, 0])
     wy = pixel_y.to(dtype) + (0.5 - a[:, 1])
     t = ((wx * ux + wy * uy) / (ux * ux + uy * uy).clamp_min(1e-12)).clamp_(0.0, 1.0)
-    ex = wx - t * ux
-    ey = wy - t * uy
+    ex = wx.sub_(t * ux)
+    ey = wy.sub_(t * uy)
     dist = torch.sqrt(ex * ex + ey * ey)
-    inv = 1.0 / dist.clamp_min(1e-12)
+    radius = piece_radius.index_select(0, piece)
     opacity = piece_opacity.index_select(0, piece)
-    _, clearance, dcdd, dcdr = profile_with_derivatives(dist, piece_radius.index_select(0, piece), edge)
-    return {
-        "clear": (1.0 - opacity) + opacity * clearance,  # 1 - a_k
-        "opacity": opacity,
-        "dcdd": dcdd,
-        "dcdr": dcdr,
-        "t": t,
-        "normal_x": ex * inv,
-        "normal_y": ey * inv,
+    _, clearance, dcdd, dcdr = profile_with_derivatives(dist, radius, edge)
+    clear = (1.0 - opacity) + opacity * clearance
+    band = torch.nonzero((dcdd != 0) | (dcdr != 0)).squeeze(1)
+    inv = 1.0 / dist.index_select(0, band).clamp_min(1e-12)
+    return clear, band, {
+        "opacity": opacity.index_select(0, band),
+        "dcdd": dcdd.index_select(0, band),
+        "dcdr": dcdr.index_select(0, band),
+        "t": t.index_select(0, band),
+        "normal_x": ex.index_select(0, band) * inv,
+        "normal_y": ey.index_select(0, band) * inv,
     }

@@ -8,6 +8,10 @@
 ``.png``           filmstrip: up to ``filmstrip_frames`` evenly spaced frames side by side
 folder             ``frame_0000.svg`` + ``frame_0000.png`` per frame and ``frames.json``
                    (a path ending in ``/``, an existing folder, or a name without suffix)
+``.html``          self-contained preview page: animation, input sketch, play/pause, frame
+                   slider, fps, prompt and metrics; references nothing outside itself
+``.lottie.json``   Lottie: one shape layer per stroke, one path keyframe per frame
+``.lottie``        the same as a zipped dotLottie
 =================  ==========================================================================
 
 Raster frames come from resvg applied to the per-frame SVG (:func:`render_frames`), so they look

@@ -1,0 +1,108 @@
+"""``sketchmotion ablate``: animate every sketch of a manifest with each preset, evaluate all, print the paper-style table."""
+
+from __future__ import annotations
+
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.markup import escape
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from .common import console, err_console, fail, guarded
+from .eval_cmd import _CLIP_HELP, _OFFLINE_HELP, _XCLIP_HELP, Device, methods_table, print_skipped
+
+
+class MotionKind(str, Enum):
+    livesketch = "livesketch"
+    field = "field"
+
+
+class Schedule(str, Enum):
+    joint = "joint"
+    paper = "paper"
+
+
+_MANIFEST_HELP = (
+    'Sketches and prompts: JSON Lines {"sketch": "in.svg", "prompt": "…", "name": optional run name} '
+    "(e.g. examples/eval-manifest.jsonl), or a .json object {sketch path: prompt} like examples/prompts.json. "
+    "Paths are relative to the manifest."
+)
+
+
+def ablate(
+    manifest: Annotated[Path, typer.Argument(metavar="MANIFEST", help=_MANIFEST_HELP, dir_okay=False, show_default=False)],
+    out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Output folder: DIR/<preset>/<sketch name>/ run folders and DIR/results.jsonl.", file_okay=False, show_default=False)],
+    presets: Annotated[str, typer.Option(help="Comma-separated presets, one table row each (paper, livesketch, no-la, no-arap, fast).")] = "livesketch,no-la,no-arap,paper",
+    steps: Annotated[Optional[int], typer.Option(help="Optimisation steps of every run (preset default: 1000).", min=0, show_default=False)] = None,
+    frames: Annotated[int, typer.Option(help="Number of frames.", min=2, max=128)] = 24,
+    size: Annotated[int, typer.Option(help="Render size in px of the frames given to the guidance.", min=8, max=2048)] = 256,
+    model: Annotated[str, typer.Option(metavar="ID|DIR", help="Text-to-video model: hub id or local folder.")] = "ali-vilab/text-to-video-ms-1.7b",
+    device: Annotated[Device, typer.Option(help="Where to run: auto picks cuda, then mps, then cpu.")] = Device.auto,
+    clip_model: Annotated[str, typer.Option("--clip-model", metavar="ID|DIR", help=_CLIP_HELP)] = "openai/clip-vit-base-patch32",
+    xclip_model: Annotated[str, typer.Option("--xclip-model", metavar="ID|DIR", help=_XCLIP_HELP)] = "microsoft/xclip-base-patch32",
+    motion: Annotated[MotionKind, typer.Option(help="Motion network of every run: livesketch or field.")] = MotionKind.livesketch,
+    schedule: Annotated[Schedule, typer.Option(help="How LA and ARAP enter: joint (same backward) or paper (refinement MLP).")] = Schedule.joint,
+    seed: Annotated[int, typer.Option(help="Seed of every run.")] = 0,
+    offline: Annotated[bool, typer.Option("--offline", help=_OFFLINE_HELP)] = False,
+) -> None:
+    """Animate every sketch of MANIFEST with each preset, score every run and print mean ± std per preset.
+
+    Resumable: run the same command again and finished runs are skipped, interrupted ones resumed.
+    DIR/results.jsonl is an eval manifest (sketchmotion eval --manifest DIR/results.jsonl).
+    """
+    from sketchmotion.evaluation.ablation import AblationSettings, plan_runs, run_ablation
+    from sketchmotion.evaluation.evaluate import EvalModels, read_manifest
+
+    if not manifest.is_file():
+        raise fail(f"manifest not found: {manifest}")
+    chosen = [name.strip() for name in presets.split(",") if name.strip()]
+    if not chosen:
+        raise fail("--presets lists no preset")
+    local_files_only = True if offline else None
+    settings = AblationSettings(
+        presets=chosen, steps=steps, num_frames=frames, render_size=size, model=model, device=device.value,
+        motion_kind=motion.value, regularizer_schedule=schedule.value, seed=seed,
+        clip_model=clip_model, xclip_model=xclip_model, local_files_only=local_files_only,
+    )
+    plan_runs(read_manifest(manifest, require=("sketch", "prompt")), out, settings)  # bad input fails before any output
+    models = EvalModels(clip_model, xclip_model, device.value, local_files_only)
+    columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.fields[note]}")]
+    with Progress(*columns, console=err_console, transient=False) as bar:
+        overall = bar.add_task("[bold]runs", total=None, note="")
+        current = bar.add_task("", total=None, note="", visible=False)
+
+        def on_run(run) -> None:
+            label = f"{run.preset}/{run.name}"
+            if run.status in ("animate", "resume", "skip"):
+                bar.update(overall, total=run.total, completed=run.index, note=escape(label))
+                word = {"animate": "animating", "resume": "resuming", "skip": "finished earlier"}[run.status]
+                bar.reset(current, total=run.steps, completed=run.steps if run.status == "skip" else 0,
+                          description=f"{word} {escape(label)}", note="", visible=True)
+            else:
+                bar.update(overall, completed=run.index + 1, note=escape(label) + (" [red]failed[/]" if run.status == "failed" else ""))
+
+        def on_step(info) -> None:
+            bar.update(current, completed=info.step, total=info.total)
+
+        result = run_ablation(
+            manifest, out, settings, models=models, on_run=on_run, on_step=on_step,
+            log=lambda message: err_console.print(f"[yellow]{escape(message)}[/]", highlight=False),
+        )
+        bar.update(current, visible=False)
+    counts = {status: sum(row["status"] == status for row in result.rows) for status in ("animated", "resumed", "skipped")}
+    console.print(methods_table(result.methods, f"{len(result.rows)} runs in {escape(str(out))} (mean ± std per preset)"))
+    print_skipped(result.rows)
+    failed = [row for row in result.rows if row.get("error")]
+    for row in failed:
+        console.print(f"[red]{escape(row['method'])}/{escape(row['name'])} failed: {escape(row['error'])}[/]", highlight=False)
+    console.print(
+        f"{counts['animated']} animated, {counts['resumed']} resumed, {counts['skipped']} finished earlier; "
+        f"wrote {escape(str(result.results_path))}",
+        highlight=False,
+    )
+
+
+def register(app: typer.Typer) -> None:
+    app.command("ablate", help="Animate a manifest of sketches with several presets, evaluate and table them (resumable).")(guarded(ablate))
