@@ -13,21 +13,20 @@ Scenes (all at width 3 canvas px on a 256-px canvas, 2 torch threads):
   for culling).
 
 Columns: ``fwd`` is the forward pass with ``points.requires_grad``; ``fwd+bwd`` adds the backward
-of ``(coverage * random weights).sum()``; both are wall-clock medians of 7 runs after 2 warm-ups,
-``cpu`` is the process CPU time (both threads) of one forward+backward, and ``1-thread ms`` the
-CPU time of one forward+backward on ONE thread (``time.thread_time``, best of 6): load from other
-processes cannot inflate it, so it shows what an idle machine gives with one thread (two threads
-give less when idle). ``peak MB`` is the growth of the resident set during one
-forward+backward, measured in a fresh process (``ru_maxrss`` after minus current RSS before; torch
-allocates CPU tensors with malloc, which tracemalloc does not see). ``ink px`` counts (frame, pixel)
-pairs with non-zero coverage; ``us/kpx`` is the one-thread forward+backward time per 1000 of them,
-flat when cost grows linearly with ink.
+of ``(coverage * random weights).sum()``; both are wall-clock medians of 7 runs after 2 warm-ups on
+2 threads. The ``1-thread`` columns are the CPU time of the same on ONE thread
+(``time.thread_time``, best of 6 after a warm-up): load from other processes cannot inflate them,
+so they show what an idle machine gives on one thread (two threads give less). ``peak MB`` is the
+growth of the resident set during one forward+backward in a fresh process (``VmHWM`` after minus
+``VmRSS`` before, from /proc/self/status; torch allocates CPU tensors with malloc, which
+tracemalloc does not see). ``ink px`` counts (frame, pixel) pairs with non-zero coverage; ``us/kpx``
+is the one-thread forward+backward time per 1000 of them, flat when cost grows linearly with ink.
 
-The dense reference (``rasterize_dense``: every pixel against every piece, plain autograd) is far
-too large for 24 frames at once (5 GB for ONE frame of 40 strokes), so it is run on the first frame
-only, in blocks of pixel rows with one backward per block (same values and gradients as one call),
-and its time is multiplied by the number of frames: ``dense (s, 1 frame x F)``. Its ``dense MB``
-is the peak of that blocked run.
+The dense reference (``rasterize_dense``: every pixel against every piece, plain autograd) needs
+2 GB for ONE frame of 16 strokes and 5 GB for 40, and its work is the same for every pixel; so it
+is timed on one thread over the first ``DENSE_ROWS`` pixel rows of frame 0 (in row blocks, one
+backward per block: the same values and gradients as one call) and scaled to the whole image and
+all frames. ``dense / culled`` compares the two one-thread forward+backward times.
 """
 
 from __future__ import annotations
@@ -36,7 +35,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import statistics
 import subprocess
 import sys
@@ -53,6 +51,7 @@ from sketchmotion.render import rasterize, rasterize_dense, sample_polyline  # n
 CANVAS = 256
 WIDTH = 3.0
 THREADS = 2
+DENSE_ROWS = 32
 CORPUS = Path(os.environ.get("SKETCHMOTION_SHARED", ROOT.parent / "shared")) / "sketches" / "livesketch"
 
 
@@ -109,33 +108,37 @@ def mean_stroke_length(points: torch.Tensor, segments: torch.Tensor) -> float:
 def time_culled(points: torch.Tensor, segments: torch.Tensor, size: int, repeats: int = 7) -> dict:
     points = points.clone().requires_grad_()
     weight = torch.rand(points.shape[0], size, size, generator=torch.Generator().manual_seed(1))
-    forward, total, cpu = [], [], []
+    forward, total = [], []
     for run in range(repeats + 2):
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0 = time.perf_counter()
         coverage = rasterize(points, segments, WIDTH, size, canvas_size=CANVAS)
         t1 = time.perf_counter()
         (coverage * weight).sum().backward()
-        t2, c2 = time.perf_counter(), time.process_time()
+        t2 = time.perf_counter()
         points.grad = None
         if run >= 2:
             forward.append(t1 - t0)
             total.append(t2 - t0)
-            cpu.append(c2 - c0)
     ink = int((coverage > 0).sum())
     # one thread, timed by the thread's own CPU clock: what other processes' load cannot inflate
     torch.set_num_threads(1)
-    single = []
+    single_forward, single_total = [], []
     for run in range(repeats):
         c0 = time.thread_time()
-        (rasterize(points, segments, WIDTH, size, canvas_size=CANVAS) * weight).sum().backward()
-        single.append(time.thread_time() - c0)
+        coverage = rasterize(points, segments, WIDTH, size, canvas_size=CANVAS)
+        c1 = time.thread_time()
+        (coverage * weight).sum().backward()
+        c2 = time.thread_time()
         points.grad = None
+        if run:
+            single_forward.append(c1 - c0)
+            single_total.append(c2 - c0)
     torch.set_num_threads(THREADS)
     return {
         "fwd_ms": 1e3 * statistics.median(forward),
         "total_ms": 1e3 * statistics.median(total),
-        "cpu_ms": 1e3 * statistics.median(cpu),
-        "single_ms": 1e3 * min(single[1:]),
+        "single_fwd_ms": 1e3 * min(single_forward),
+        "single_ms": 1e3 * min(single_total),
         "ink": ink,
     }
 
@@ -147,22 +150,34 @@ def dense_block_rows(points: torch.Tensor, segments: torch.Tensor, size: int, bu
     return max(1, int(budget // (size * poly.num_strokes * longest)))
 
 
-def time_dense(points: torch.Tensor, segments: torch.Tensor, size: int) -> float:
-    """Seconds for one forward+backward of the first frame through the dense reference."""
-    points = points[:1].clone().requires_grad_()
+def time_dense(points: torch.Tensor, segments: torch.Tensor, size: int, rows_timed: int = DENSE_ROWS) -> float:
+    """One-thread CPU seconds of a dense forward+backward of ALL frames, from ``rows_timed`` rows.
+
+    The dense reference does the same work for every pixel, so the time of the first
+    ``rows_timed`` pixel rows of frame 0 (in blocks, one backward per block) is scaled by
+    ``size / rows_timed`` and by the number of frames.
+    """
+    frame = points[:1].clone().requires_grad_()
     weight = torch.rand(1, size, size, generator=torch.Generator().manual_seed(1))
-    rows = dense_block_rows(points, segments, size)
-    t0 = time.perf_counter()
-    for first in range(0, size, rows):
-        end = min(size, first + rows)
-        coverage = rasterize_dense(points, segments, WIDTH, size, canvas_size=CANVAS, rows=(first, end))
+    block = dense_block_rows(frame, segments, size)
+    rows_timed = min(size, rows_timed)
+    torch.set_num_threads(1)
+    c0 = time.thread_time()
+    for first in range(0, rows_timed, block):
+        end = min(rows_timed, first + block)
+        coverage = rasterize_dense(frame, segments, WIDTH, size, canvas_size=CANVAS, rows=(first, end))
         (coverage * weight[:, first:end]).sum().backward()
-    return time.perf_counter() - t0
+    seconds = time.thread_time() - c0
+    torch.set_num_threads(THREADS)
+    return seconds * size / rows_timed * points.shape[0]
 
 
-def _rss_mb() -> float:
-    with open("/proc/self/statm") as handle:
-        return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+def _memory_mb(field: str) -> float:
+    with open("/proc/self/status") as handle:
+        for line in handle:
+            if line.startswith(field + ":"):
+                return int(line.split()[1]) / 1024  # kB
+    raise RuntimeError(f"{field} not in /proc/self/status")
 
 
 def probe_memory(spec: dict) -> float:
@@ -183,19 +198,17 @@ def _build(spec: dict):
 
 
 def _probe(spec: dict) -> None:
+    # VmHWM is the high-water mark of THIS process image (ru_maxrss would include the parent's
+    # resident set, inherited across fork and exec)
     torch.set_num_threads(THREADS)
     points, segments = _build(spec)
     size = spec["size"]
     points = points.clone().requires_grad_()
     weight = torch.rand(points.shape[0], size, size)
-    before = _rss_mb()
-    if spec.get("dense"):
-        time_dense(points.detach(), segments, size)
-    else:
-        coverage = rasterize(points, segments, WIDTH, size, canvas_size=CANVAS)
-        (coverage * weight).sum().backward()
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
-    print(f"{max(0.0, peak - before):.1f}")
+    before = _memory_mb("VmRSS")
+    coverage = rasterize(points, segments, WIDTH, size, canvas_size=CANVAS)
+    (coverage * weight).sum().backward()
+    print(f"{max(0.0, _memory_mb('VmHWM') - before):.1f}")
 
 
 # ---------------------------------------------------------------- table
@@ -235,8 +248,7 @@ def main() -> None:
         row = {"label": label, "frames": frames, "size": size, **time_culled(points, segments, size)}
         row["peak_mb"] = probe_memory(spec)
         if dense and not args.no_dense:
-            row["dense_s"] = time_dense(points, segments, size) * frames
-            row["dense_mb"] = probe_memory({**spec, "dense": True})
+            row["dense_s"] = time_dense(points, segments, size)
         rows.append(row)
         print(f"measured {label}, F={frames}, {size} px", file=sys.stderr, flush=True)
     load_after = os.getloadavg()[0]
@@ -245,18 +257,18 @@ def main() -> None:
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, "
           f"{THREADS} threads; load average {load_before:.1f} before, {load_after:.1f} after")
     print()
-    print("| scene | F | size | ink px | fwd ms | fwd+bwd ms | cpu ms | 1-thread ms | us/kpx | peak MB | dense s (1 frame x F) | dense MB | dense / culled |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| scene | F | size | ink px | fwd ms | fwd+bwd ms | 1-thread fwd ms | 1-thread fwd+bwd ms | us/kpx | peak MB | dense 1-thread fwd+bwd s | dense / culled |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for row in rows:
         print(_format(row))
 
 
 def _format(row: dict) -> str:
-    dense = f"{row['dense_s']:.0f} | {row['dense_mb']:.0f} | {row['dense_s'] * 1e3 / row['total_ms']:.0f}x" if "dense_s" in row else "- | - | -"
+    dense = f"{row['dense_s']:.0f} | {row['dense_s'] * 1e3 / row['single_ms']:.0f}x" if "dense_s" in row else "- | -"
     return (
         f"| {row['label']} | {row['frames']} | {row['size']} | {row['ink'] / 1e3:.0f}k | {row['fwd_ms']:.0f} | "
-        f"{row['total_ms']:.0f} | {row['cpu_ms']:.0f} | {row['single_ms']:.0f} | {row['single_ms'] * 1e6 / max(row['ink'], 1):.2f} | "
-        f"{row['peak_mb']:.0f} | {dense} |"
+        f"{row['total_ms']:.0f} | {row['single_fwd_ms']:.0f} | {row['single_ms']:.0f} | "
+        f"{row['single_ms'] * 1e6 / max(row['ink'], 1):.0f} | {row['peak_mb']:.0f} | {dense} |"
     )
 
 

@@ -73,14 +73,14 @@ def animate(
     target: Annotated[Optional[Path], typer.Option(help="Target animation (.npz) or video (.gif/.mp4) to retarget onto the sketch instead of a prompt.", dir_okay=False)] = None,
     motion: Annotated[MotionKind, typer.Option(help="Motion network: livesketch (the paper's) or field (size independent of points and frames).")] = MotionKind.livesketch,
     schedule: Annotated[Schedule, typer.Option(help="How LA and ARAP enter: joint (same backward) or paper (refinement MLP after each update).")] = Schedule.joint,
-    passes: Annotated[Passes, typer.Option(help="two: local and global guidance passes per step (LiveSketch); single: one.")] = Passes.two,
+    passes: Annotated[Optional[Passes], typer.Option(help="two: local and global guidance passes per step (LiveSketch, the default); single: one (default with --target and for --preset fast).", show_default=False)] = None,
     lambda_length: Annotated[Optional[float], typer.Option(help="Weight of the stroke-length term (paper 0.1).", min=0)] = None,
     lambda_area: Annotated[Optional[float], typer.Option(help="Weight of the swept-area term (paper 1e-5).", min=0)] = None,
     lambda_arap: Annotated[Optional[float], typer.Option(help="Weight of the ARAP term (paper 0.1).", min=0)] = None,
     guidance_scale: Annotated[float, typer.Option(help="Classifier-free guidance scale of the local pass.", min=0)] = 30.0,
     guidance_scale_global: Annotated[float, typer.Option(help="Classifier-free guidance scale of the global pass.", min=0)] = 40.0,
-    lr_local: Annotated[float, typer.Option(help="Learning rate of the local path.", min=0)] = 0.005,
-    lr_global: Annotated[float, typer.Option(help="Learning rate of the global path.", min=0)] = 1e-4,
+    lr_local: Annotated[Optional[float], typer.Option(help="Learning rate of the local path (default 0.005).", min=0, show_default=False)] = None,
+    lr_global: Annotated[Optional[float], typer.Option(help="Learning rate of the global path (default 1e-4; 0.01 with --target).", min=0, show_default=False)] = None,
     t_min: Annotated[int, typer.Option(help="Lowest diffusion timestep sampled by SDS.", min=0, max=999)] = 50,
     t_max: Annotated[int, typer.Option(help="Timesteps are sampled in [t-min, t-max).", min=1, max=1000)] = 950,
     negative_prompt: Annotated[str, typer.Option(help="Prompt for the unconditional branch of classifier-free guidance.")] = "",
@@ -90,7 +90,7 @@ def animate(
     export_size: Annotated[int, typer.Option(help="Width in px of exported raster outputs.", min=16, max=4096)] = 512,
 ) -> None:
     """Animate SKETCH following PROMPT and write the outputs (and a resumable run folder)."""
-    from sketchmotion.optim import RunConfig, apply_preset
+    from sketchmotion.optim import RunConfig, apply_preset, apply_target_defaults
     from sketchmotion.pipeline import animate as run_animate, load_run_config
 
     if resume is not None:
@@ -112,13 +112,18 @@ def animate(
                            device=device.value, dtype=dtype.value, canvas_size=canvas,
                            max_segment_length=max_segment_length, fps=fps, motion_kind=motion.value)
         apply_preset(config, preset.value)
+        if target is not None:
+            apply_target_defaults(config)
         o = config.optim
         o.num_frames, o.render_size, o.seed, o.checkpoint_every = frames, size, seed, checkpoint_every
         o.regularizer_schedule = schedule.value
-        if preset != Preset.fast:
+        if passes is not None:
             o.passes = passes.value
         o.guidance_scale_local, o.guidance_scale_global = guidance_scale, guidance_scale_global
-        o.lr_local, o.lr_global = lr_local, lr_global
+        if lr_local is not None:
+            o.lr_local = lr_local
+        if lr_global is not None:
+            o.lr_global = lr_global
         if steps is not None:
             o.steps = steps
         g = config.guidance

@@ -107,7 +107,7 @@ def write_json(path: Path, data: Any) -> None:
 
 
 def eval_command(
-    result: Annotated[Optional[Path], typer.Argument(metavar="[RESULT]", help="Run folder, animation .npz, or a GIF/MP4 (then --sketch and --prompt are required). Optional with --manifest.", show_default=False)] = None,
+    result: Annotated[Optional[Path], typer.Argument(metavar="RESULT", help="Run folder, animation .npz, or a GIF/MP4 (then --sketch and --prompt are required). Optional with --manifest.", show_default=False)] = None,
     sketch: Annotated[Optional[Path], typer.Option("--sketch", metavar="IN.svg", help="Input sketch (default: the result's own).", dir_okay=False, show_default=False)] = None,
     prompt: Annotated[Optional[str], typer.Option("--prompt", help="Text prompt (default: the result's own).", show_default=False)] = None,
     json_path: Annotated[Optional[Path], typer.Option("--json", metavar="OUT.json", help="Write every number, the model ids, revisions and library versions to this file.", show_default=False)] = None,

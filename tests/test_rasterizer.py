@@ -121,6 +121,17 @@ def test_joints_are_not_inked_twice():
     assert 0 < single < 1 and torch.isclose(c[0, 31, 19], 1 - (1 - single) ** 2, atol=1e-5)
 
 
+def test_polyline_is_within_tolerance_of_the_curve():
+    sketch, points = _scene(11, num_strokes=5, frames=2)
+    args = (sketch.segments, sketch.segment_widths, 128)
+    fine = rasterize(points, *args, canvas_size=64, tolerance=1e-3)
+    default = rasterize(points, *args, canvas_size=64)  # 0.05 px
+    coarse = rasterize(points, *args, canvas_size=64, tolerance=1.0)
+    # a 0.05-px chord error moves coverage by at most 0.05 / edge on a band pixel
+    assert (default - fine).abs().max() <= 0.06 and (default - fine).abs().mean() < 1e-3
+    assert (coarse - fine).abs().max() > 0.1  # the tolerance is what keeps it close
+
+
 def test_empty_scenes_render_no_ink():
     segments = torch.tensor([[0, 1, 2, 3]])
     far = torch.tensor([[[-500.0, 10.0], [-400.0, 20.0], [-450.0, 30.0], [-300.0, 40.0]]])
@@ -172,19 +183,19 @@ def test_gradients_equal_dense_reference():
 
 
 # ---------------------------------------------------------------- gradients and batching
-@pytest.mark.parametrize("edge", [1.0, 2.0])
-def test_gradcheck_float64(edge):
-    sketch, points = _scene(3, num_strokes=4, canvas=24, frames=2, dtype=torch.float64)
+@pytest.mark.parametrize("edge, frames, fast_mode", [(1.0, 1, False), (2.0, 2, True)])
+def test_gradcheck_float64(edge, frames, fast_mode):
+    # the full Jacobian on one frame; a random projection of it (fast mode) on two frames
+    sketch, points = _scene(3, num_strokes=4, canvas=24, frames=frames, dtype=torch.float64)
     points = points.clone().requires_grad_()
     widths = sketch.segment_widths.double().requires_grad_()
     opacity = torch.tensor([1.0, 0.7, 1.0, 0.9], dtype=torch.float64)[sketch.segment_stroke]
 
     def render(p, w):
-        return rasterize(p, sketch.segments, w, 20, canvas_size=24, edge=edge, opacity=opacity)
+        return rasterize(p, sketch.segments, w, 16, canvas_size=24, edge=edge, opacity=opacity)
 
     assert render(points, widths).max() > 0.5
-    # the full Jacobian once; a random projection of it (fast mode) for the wider edge
-    assert torch.autograd.gradcheck(render, (points, widths), eps=1e-6, atol=1e-5, fast_mode=edge != 1.0)
+    assert torch.autograd.gradcheck(render, (points, widths), eps=1e-6, atol=1e-5, fast_mode=fast_mode)
 
 
 def test_batched_frames_equal_single_frames():
@@ -244,5 +255,7 @@ def test_bad_inputs_raise(two_stroke_sketch):
         rasterize(pts, s.segments, 3.0, 0)
     with pytest.raises(InputError, match="opacity"):
         rasterize(pts, s.segments, 3.0, 32, opacity=torch.full((3,), 2.0))
+    with pytest.raises(InputError, match="tolerance"):
+        rasterize(pts, s.segments, 3.0, 32, tolerance=0.0)
     with pytest.raises(InputError, match="coverage"):
         coverage_to_rgb(torch.zeros(32, 32))

@@ -195,3 +195,19 @@ def apply_preset(config: RunConfig, preset: str) -> RunConfig:
         config.optim.steps = 200
         config.optim.passes = "single"
     return config
+
+
+def apply_target_defaults(config: RunConfig) -> RunConfig:
+    """Optimiser settings for target-video guidance (a deterministic, exact prior).
+
+    LiveSketch's rates are tuned for noisy SDS gradients: a global-path rate of 1e-4 moves the
+    per-frame affine by a fraction of a pixel in a hundred steps. Against a known target the global
+    path gets the local path's order of rate, the warm-up is short and one pass per step suffices
+    (the two passes only differ by their guidance scale, which a target does not have). Measured
+    with ``bench/recovery.py``.
+    """
+    optim = config.optim
+    optim.passes = "single"
+    optim.lr_global = 0.01
+    optim.lr_delay_steps = 10
+    return config

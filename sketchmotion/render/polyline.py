@@ -27,9 +27,7 @@ from ..geometry.bezier import bernstein, bernstein_derivative
 DEFAULT_TOLERANCE = 0.05
 """Default largest distance (output px) between the polyline and the true curve.
 
-With a 1-px edge this moves coverage by at most ``1.5 * 0.05 = 0.075`` on a band pixel of a
-strongly curved stroke; measured against a 0.001-px polyline on 24 frames of 40 strokes the mean
-difference is below 0.001.
+Coverage changes by at most ``tolerance / edge`` on a band pixel of a strongly curved stroke.
 """
 
 PIECE_REACH_RATIO = 3.0
@@ -212,6 +210,10 @@ def sample_polyline(
     ``piece_radius``); the piece counts are computed without gradient.
     """
     check_inputs(points, segments, widths, size, canvas_size, edge, opacity, segment_stroke)
+    if not tolerance > 0:
+        raise InputError(f"tolerance must be a positive number of px, got {tolerance}")
+    if max_piece is not None and not max_piece > 0:
+        raise InputError(f"max_piece must be a positive number of px, got {max_piece}")
     device, dtype = points.device, points.dtype
     segments = segments.to(device=device, dtype=torch.long)
     num_frames, num_segments = points.shape[0], segments.shape[0]

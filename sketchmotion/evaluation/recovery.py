@@ -1,0 +1,68 @@
+"""Known motions of a sketch, for proving that the optimiser recovers a motion (target-video guidance).
+
+A target animation is made from the sketch itself with a motion whose control points are known;
+the loop is then run with :class:`~sketchmotion.guidance.target.TargetVideoGuidance` on the rendered
+target and the recovered control points are compared with the known ones.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from ..svg.sketch import Sketch
+
+KNOWN_MOTIONS = ("translate", "rotate", "wave")
+
+
+def _rotate(offsets: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
+    """Rotate ``offsets (..., 2)`` by ``angle`` (broadcast to ``offsets[..., 0]``), radians, y down."""
+    cos, sin = torch.cos(angle), torch.sin(angle)
+    x, y = offsets[..., 0], offsets[..., 1]
+    return torch.stack([x * cos - y * sin, x * sin + y * cos], dim=-1)
+
+
+def known_motion(
+    sketch: Sketch,
+    kind: str,
+    num_frames: int = 8,
+    *,
+    distance: float = 12.0,
+    degrees: float = 15.0,
+    wave_degrees: float = 25.0,
+    stroke_idx: int = 0,
+) -> torch.Tensor:
+    """Control points ``(F, P, 2)`` (canvas px) of a known motion of ``sketch``.
+
+    * ``translate``: frame ``f`` moved right by ``distance · f / (F − 1)`` px;
+    * ``rotate``: frame ``f`` rotated by ``degrees · f / (F − 1)`` about the centre of mass;
+    * ``wave``: stroke ``stroke_idx`` swings about its first point by
+      ``wave_degrees · sin(2π f / (F − 1))`` while the rest stays still.
+    """
+    rest = sketch.points
+    phase = torch.linspace(0.0, 1.0, num_frames)
+    frames = rest[None].repeat(num_frames, 1, 1)
+    if kind == "translate":
+        return frames + phase[:, None, None] * torch.tensor([distance, 0.0])
+    if kind == "rotate":
+        centre = rest.mean(dim=0)
+        return centre + _rotate(frames - centre, phase[:, None] * math.radians(degrees))
+    if kind == "wave":
+        idx = torch.tensor(sketch.stroke_point_indices(stroke_idx))
+        pivot = rest[idx[0]]
+        angle = torch.sin(2 * math.pi * phase) * math.radians(wave_degrees)
+        frames[:, idx] = pivot + _rotate(frames[:, idx] - pivot, angle[:, None])
+        return frames
+    raise ValueError(f"unknown motion {kind!r}; choose one of {KNOWN_MOTIONS}")
+
+
+def jittered(points: torch.Tensor, sigma: float, seed: int = 0) -> torch.Tensor:
+    """``points (F, P, 2)`` plus independent Gaussian jitter of ``sigma`` px per frame and point."""
+    generator = torch.Generator().manual_seed(seed)
+    return points + sigma * torch.randn(points.shape, generator=generator)
+
+
+def rms_error(points: torch.Tensor, target: torch.Tensor) -> float:
+    """Root-mean-square distance (px) between two ``(F, P, 2)`` point sets."""
+    return float((points - target).pow(2).sum(-1).mean().sqrt())

@@ -1,0 +1,112 @@
+"""The loop learns motion without weights: target-video guidance recovers known motions.
+
+Targets are made from the sketch itself with known motions over 8 frames at 128 px; after a bounded
+number of steps the recovered control points must be within 1.5 px RMS of the target's, for both
+motion networks, with and without the regularisers.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from sketchmotion import Animation
+from sketchmotion.evaluation.recovery import known_motion, rms_error
+from sketchmotion.guidance.target import TargetVideoGuidance, load_target_frames
+from sketchmotion.losses import ARAPLoss, LengthAreaLoss, LossConfig
+from sketchmotion.motion import build_motion_model
+from sketchmotion.optim import OptimConfig, RunConfig, apply_target_defaults, optimise
+from sketchmotion.render import coverage_to_rgb, rasterize
+from sketchmotion.svg.sketch import Sketch
+from sketchmotion.svg.writer import sketch_to_svg
+from sketchmotion_cli.app import app
+
+FRAMES, SIZE, STEPS = 8, 128, 100
+
+
+def small_sketch() -> Sketch:
+    """Eight CLIPasso-like strokes (one cubic each) in a 128-px canvas."""
+    generator = torch.Generator().manual_seed(3)
+    strokes = []
+    for _ in range(8):
+        start = torch.rand(2, generator=generator) * 60 + 34
+        steps = torch.randn(3, 2, generator=generator) * 12
+        strokes.append(torch.cat([start[None], start[None] + steps.cumsum(0)]).numpy())
+    return Sketch.from_strokes(strokes, canvas_size=SIZE, widths=2.5)
+
+
+def render(points: torch.Tensor, sketch: Sketch) -> torch.Tensor:
+    return coverage_to_rgb(rasterize(points, sketch.segments, sketch.segment_widths, SIZE, canvas_size=sketch.canvas_size))
+
+
+def recover(sketch, target, network, regularised, steps=STEPS):
+    config = apply_target_defaults(RunConfig()).optim
+    config.steps, config.num_frames, config.render_size = steps, FRAMES, SIZE
+    regularizers = [LengthAreaLoss(sketch, LossConfig()), ARAPLoss(sketch, LossConfig())] if regularised else []
+    model = build_motion_model(network, sketch, FRAMES)
+    guidance = TargetVideoGuidance(render(target, sketch))
+    return optimise(sketch, model, guidance, regularizers, config).points
+
+
+@pytest.mark.parametrize("regularised", [False, True], ids=["plain", "la+arap"])
+@pytest.mark.parametrize("network", ["livesketch", "field"])
+@pytest.mark.parametrize("motion", ["translate", "rotate", "wave"])
+def test_recovers_known_motion(motion, network, regularised):
+    sketch = small_sketch()
+    target = known_motion(sketch, motion, FRAMES)
+    start = rms_error(sketch.points[None].expand_as(target), target)
+    recovered = recover(sketch, target, network, regularised)
+    error = rms_error(recovered, target)
+    assert error < 1.5, f"{motion}/{network}/{'reg' if regularised else 'plain'}: RMS {error:.3f} px (start {start:.2f})"
+
+
+def test_target_loss_is_zero_at_the_target_and_reaches_far():
+    sketch = small_sketch()
+    target = known_motion(sketch, "translate", FRAMES)
+    guidance = TargetVideoGuidance(render(target, sketch))
+    assert float(guidance(render(target, sketch), 0).loss) < 1e-6
+    # a stroke 12 px away from its target (far outside the anti-aliasing band) still gets a pull toward it
+    rest = sketch.points[None].repeat(FRAMES, 1, 1).requires_grad_(True)
+    guidance(render(rest, sketch), 0).loss.backward()
+    pull = -rest.grad[-1, :, 0].sum()  # last frame's target is 12 px to the right
+    assert pull > 0
+
+
+def test_animate_cli_with_target_npz(tmp_path):
+    """The public interface: animate IN.svg --target TARGET.npz --steps N --size S --run-dir DIR."""
+    sketch = small_sketch()
+    svg = tmp_path / "small.svg"
+    svg.write_text(sketch_to_svg(sketch, coordinates="canvas"))
+    from sketchmotion import load_sketch
+
+    loaded = load_sketch(svg, canvas_size=SIZE)
+    target_points = known_motion(loaded, "translate", FRAMES)
+    Animation(loaded, target_points, fps=8).save(tmp_path / "target.npz")
+    result = CliRunner().invoke(
+        app,
+        ["animate", str(svg), "--target", str(tmp_path / "target.npz"), "--steps", "60", "--size", str(SIZE),
+         "--frames", str(FRAMES), "--canvas", str(SIZE), "--motion", "field", "--run-dir", str(tmp_path / "run"),
+         "-o", str(tmp_path / "out.gif")],
+        catch_exceptions=False,
+    )
+    assert result.exit_code == 0, result.output
+    anim = Animation.load(tmp_path / "run" / "animation.npz")
+    assert rms_error(anim.points, target_points) < 0.5 * rms_error(loaded.points[None].expand_as(target_points), target_points)
+    config = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert config["target"].endswith("target.npz") and config["optim"]["passes"] == "single"
+    # a GIF of the same frame count works as a target too
+    frames = load_target_frames(tmp_path / "out.gif", loaded, FRAMES, SIZE)
+    assert frames.shape == (FRAMES, 3, SIZE, SIZE) and frames.min() < 0.5
+
+
+def test_target_errors(tmp_path):
+    sketch = small_sketch()
+    Animation(sketch, known_motion(sketch, "rotate", 4)).save(tmp_path / "four.npz")
+    with pytest.raises(Exception, match="frames"):
+        load_target_frames(tmp_path / "four.npz", sketch, FRAMES, SIZE)
+    (tmp_path / "x.txt").write_text("hi")
+    with pytest.raises(Exception, match="unsupported"):
+        load_target_frames(tmp_path / "x.txt", sketch, FRAMES, SIZE)
