@@ -40,7 +40,7 @@ def render(points, sketch):
 
 
 def run(sketch, target_frames, network, preset, schedule, steps, clean=None, track=None):
-    config = apply_target_defaults(apply_preset(RunConfig(), preset))
+    config = apply_target_defaults(apply_preset(RunConfig(motion_kind=network), preset))
     optim = config.optim
     optim.steps, optim.num_frames, optim.render_size, optim.regularizer_schedule = steps, FRAMES, SIZE, schedule
     losses = config.losses

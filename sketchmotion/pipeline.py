@@ -60,9 +60,14 @@ def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callabl
     """The guidance of a run: target-video guidance when ``config.target`` is set, else SDS."""
     if config.target:
         from .guidance.target import TargetVideoGuidance
+        from .render import coverage_to_rgb, rasterize
+
+        def render(points, sk, size):
+            return coverage_to_rgb(rasterize(points, sk.segments, sk.segment_widths, size, canvas_size=sk.canvas_size))
 
         return TargetVideoGuidance.from_file(
-            config.target, sketch, num_frames=config.optim.num_frames, size=config.optim.render_size, device=device
+            config.target, sketch, num_frames=config.optim.num_frames, size=config.optim.render_size, device=device,
+            render=render,
         )
     if not config.prompt:
         raise ConfigError("a prompt is required (or --target for target-video guidance)")

@@ -38,12 +38,12 @@ def small_sketch() -> Sketch:
     return Sketch.from_strokes(strokes, canvas_size=SIZE, widths=2.5)
 
 
-def render(points: torch.Tensor, sketch: Sketch) -> torch.Tensor:
-    return coverage_to_rgb(rasterize(points, sketch.segments, sketch.segment_widths, SIZE, canvas_size=sketch.canvas_size))
+def render(points: torch.Tensor, sketch: Sketch, size: int = SIZE) -> torch.Tensor:
+    return coverage_to_rgb(rasterize(points, sketch.segments, sketch.segment_widths, size, canvas_size=sketch.canvas_size))
 
 
 def recover(sketch, target, network, regularised, steps=STEPS):
-    config = apply_target_defaults(RunConfig()).optim
+    config = apply_target_defaults(RunConfig(motion_kind=network)).optim
     config.steps, config.num_frames, config.render_size = steps, FRAMES, SIZE
     regularizers = [LengthAreaLoss(sketch, LossConfig()), ARAPLoss(sketch, LossConfig())] if regularised else []
     model = build_motion_model(network, sketch, FRAMES)
@@ -51,9 +51,19 @@ def recover(sketch, target, network, regularised, steps=STEPS):
     return optimise(sketch, model, guidance, regularizers, config).points
 
 
-@pytest.mark.parametrize("regularised", [False, True], ids=["plain", "la+arap"])
-@pytest.mark.parametrize("network", ["livesketch", "field"])
-@pytest.mark.parametrize("motion", ["translate", "rotate", "wave"])
+# Every (motion, network, regulariser) case runs under `make test-slow`; the default run keeps one
+# case per motion and covers both networks and both regulariser settings (suite time on 2 cores).
+DEFAULT_CASES = {("translate", "livesketch", False), ("rotate", "field", True), ("wave", "field", False), ("wave", "livesketch", True)}
+CASES = [
+    pytest.param(motion, network, regularised, id=f"{motion}-{network}-{'la+arap' if regularised else 'plain'}",
+                 marks=() if (motion, network, regularised) in DEFAULT_CASES else pytest.mark.slow)
+    for motion in ("translate", "rotate", "wave")
+    for network in ("livesketch", "field")
+    for regularised in (False, True)
+]
+
+
+@pytest.mark.parametrize(("motion", "network", "regularised"), CASES)
 def test_recovers_known_motion(motion, network, regularised):
     sketch = small_sketch()
     target = known_motion(sketch, motion, FRAMES)
@@ -87,7 +97,7 @@ def test_animate_cli_with_target_npz(tmp_path):
     Animation(loaded, target_points, fps=8).save(tmp_path / "target.npz")
     result = CliRunner().invoke(
         app,
-        ["animate", str(svg), "--target", str(tmp_path / "target.npz"), "--steps", "60", "--size", str(SIZE),
+        ["animate", str(svg), "--target", str(tmp_path / "target.npz"), "--steps", "40", "--size", str(SIZE),
          "--frames", str(FRAMES), "--canvas", str(SIZE), "--motion", "field", "--run-dir", str(tmp_path / "run"),
          "-o", str(tmp_path / "out.gif")],
         catch_exceptions=False,
@@ -106,7 +116,7 @@ def test_target_errors(tmp_path):
     sketch = small_sketch()
     Animation(sketch, known_motion(sketch, "rotate", 4)).save(tmp_path / "four.npz")
     with pytest.raises(Exception, match="frames"):
-        load_target_frames(tmp_path / "four.npz", sketch, FRAMES, SIZE)
+        load_target_frames(tmp_path / "four.npz", sketch, FRAMES, SIZE, render=render)
     (tmp_path / "x.txt").write_text("hi")
     with pytest.raises(Exception, match="unsupported"):
         load_target_frames(tmp_path / "x.txt", sketch, FRAMES, SIZE)

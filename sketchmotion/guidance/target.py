@@ -30,8 +30,13 @@ class TargetConfig:
     0 is the unblurred image."""
     level_weights: tuple[float, ...] | None = None
     """Weight of each level (default: all 1)."""
-    scale: float = 1000.0
-    """Overall factor: the loss is ``scale · Σ_l w_l · mean((B_l x − B_l y)²) / mean((B_l y)²)``."""
+    scale: float = 1.0
+    """Overall factor: the loss is ``scale · Σ_l w_l · Σ_pixels (B_l x − B_l y)² / mean((B_l y)²)``.
+
+    The squared difference is SUMMED over frames and pixels, like the regularisers (sums over
+    strokes, edges and frames, in px of a 256-px canvas) and like SDS (a sum over latents), so the
+    paper's λ weigh the image term the same way whatever the frame count and size; the division by
+    the target's mean energy makes each level scale-free."""
 
 
 def _blur(ink: torch.Tensor, sigma: float) -> torch.Tensor:
@@ -61,7 +66,7 @@ def pyramid_loss(ink: torch.Tensor, target_ink: torch.Tensor, config: TargetConf
         blurred = _blur(ink, sigma * size_scale)
         target = target_levels[level] if target_levels is not None else _blur(target_ink, sigma * size_scale)
         norm = target.pow(2).mean().clamp_min(1e-8)
-        total = total + weight * (blurred - target).pow(2).mean() / norm
+        total = total + weight * (blurred - target).pow(2).sum() / norm
     return total * config.scale
 
 
@@ -118,9 +123,9 @@ class TargetVideoGuidance:
 def load_target_frames(path: str | Path, sketch, num_frames: int, size: int, render: Callable[..., torch.Tensor] | None = None) -> torch.Tensor:
     """Target frames ``(F, 3, size, size)`` in [0, 1].
 
-    An ``.npz`` animation is rendered with ``render(points (F, P, 2), sketch, size)`` (by default the
-    differentiable rasterizer the optimiser uses, so a perfect match gives loss 0); it must have the
-    sketch's topology. A GIF/MP4 is read, converted to RGB, resized to ``size`` and must have
+    An ``.npz`` animation is rendered with ``render(points (F, P, 2), sketch, size) -> (F, 3, H, W)``
+    (the pipeline passes the rasterizer the optimiser uses, so a perfect match gives loss 0; the
+    guidance itself never imports the rasterizer); it must have the sketch's topology. A GIF/MP4 is read, converted to RGB, resized to ``size`` and must have
     ``num_frames`` frames.
     """
     path = Path(path)
@@ -140,11 +145,7 @@ def load_target_frames(path: str | Path, sketch, num_frames: int, size: int, ren
             raise InputError(f"target has {target.num_frames} frames; pass --frames {target.num_frames}")
         points = target.points * (sketch.canvas_size / target.sketch.canvas_size)
         if render is None:
-            from ..render import coverage_to_rgb, rasterize
-
-            def render(pts, sk, sz):
-                return coverage_to_rgb(rasterize(pts, sk.segments, sk.segment_widths, sz, canvas_size=sk.canvas_size))
-
+            raise InputError("an animation target needs a renderer (render=...) to turn its points into frames")
         with torch.no_grad():
             return render(points, sketch, size).float()
     if suffix in (".gif", ".mp4", ".webm", ".mov", ".avi"):

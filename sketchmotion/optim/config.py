@@ -61,7 +61,8 @@ class OptimConfig:
     refine_lr: float = 1e-3
     """Learning rate of the refinement MLP."""
     refine_fidelity: float = 1.0
-    """Weight of the fidelity term ``mean ‖refined − guided‖²`` (px² of a 256-px canvas)."""
+    """Weight of the fidelity term ``Σ ‖refined − guided‖²`` over frames and points (px² of a 256-px
+    canvas; summed like the LA and ARAP terms it balances)."""
     grad_clip: float | None = None
     """Clip the gradient norm of each optimiser (``None``: no clipping)."""
     edge_start: float = 1.0
@@ -210,4 +211,8 @@ def apply_target_defaults(config: RunConfig) -> RunConfig:
     optim.passes = "single"
     optim.lr_global = 0.01
     optim.lr_delay_steps = 10
+    if config.motion_kind == "livesketch":
+        # its local head maps ONE 128-d code to every offset, so each Adam step moves all points
+        # coherently (~128 x lr px): with exact gradients 0.005 overshoots
+        optim.lr_local = 0.001
     return config

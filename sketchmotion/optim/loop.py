@@ -250,7 +250,7 @@ def optimise(
                     opt_refine.zero_grad(set_to_none=True)
                     refined = refiner(guided_out.points)
                     terms = _merge(regularizers, refined, guided_out.affine)
-                    terms["fidelity"] = config.refine_fidelity * ((refined - guided_out.points) * unit).pow(2).sum(-1).mean()
+                    terms["fidelity"] = config.refine_fidelity * ((refined - guided_out.points) * unit).pow(2).sum()
                     _check_finite(terms, step, run_dir)
                     sum(terms.values()).backward()
                     opt_refine.step()
