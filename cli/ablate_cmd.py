@@ -52,7 +52,7 @@ def ablate(
     Resumable: run the same command again and finished runs are skipped, interrupted ones resumed.
     DIR/results.jsonl is an eval manifest (sketchmotion eval --manifest DIR/results.jsonl).
     """
-    from sketchmotion.evaluation.ablation import AblationSettings, plan_runs, run_ablation
+    from sketchmotion.ablation import AblationSettings, plan_runs, run_ablation
     from sketchmotion.evaluation.evaluate import EvalModels, read_manifest
 
     if not manifest.is_file():

@@ -269,7 +269,7 @@ def test_eval_manifest_aggregates_per_method(tmp_path, models):
 
 
 def test_ablate_end_to_end_and_resumable(tmp_path, models):
-    from sketchmotion.evaluation.ablation import AblationSettings, read_manifest as read, run_config, run_state
+    from sketchmotion.ablation import AblationSettings, read_manifest as read, run_config, run_state
 
     t2v = make_tiny_text_to_video(tmp_path / "t2v")
     for name, y in (("arc", 30), ("wave", 50)):

@@ -34,10 +34,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from ..errors import ConfigError, InputError, NonFiniteLossError
-from ..guidance.loader import DEFAULT_CLIP, DEFAULT_TEXT_TO_VIDEO, DEFAULT_XCLIP
-from ..io import atomic_write_text
-from .evaluate import EvalModels, ManifestEntry, aggregate, load_result, read_manifest, score, to_json
+from .errors import ConfigError, InputError, NonFiniteLossError
+from .guidance.loader import DEFAULT_CLIP, DEFAULT_TEXT_TO_VIDEO, DEFAULT_XCLIP
+from .io import atomic_write_text
+from .evaluation.evaluate import EvalModels, ManifestEntry, aggregate, load_result, read_manifest, score, to_json
 
 DEFAULT_PRESETS = ("livesketch", "no-la", "no-arap", "paper")
 """The paper's ablation (Table 2) and baseline (Table 1, LiveSketch row), in table order."""
@@ -112,7 +112,7 @@ class AblationResult:
 
 def run_config(entry: ManifestEntry, preset: str, settings: AblationSettings):
     """The :class:`~sketchmotion.optim.RunConfig` of one run (absolute sketch path; ``motion.seed`` = run seed)."""
-    from ..optim import RunConfig, apply_preset
+    from .optim import RunConfig, apply_preset
 
     config = RunConfig(
         sketch=str(Path(entry.sketch).resolve()),  # type: ignore[arg-type]
@@ -145,8 +145,8 @@ def _comparable(config: dict[str, Any] | None) -> Any:
 
 def run_state(run_dir: Path, config) -> str:
     """``"skip"`` (finished with this config), ``"resume"`` (same config, checkpoint, unfinished) or ``"animate"``."""
-    from ..animation import Animation
-    from ..errors import AnimationFileError
+    from .animation import Animation
+    from .errors import AnimationFileError
 
     expected = _comparable(config.to_dict())
     npz = run_dir / "animation.npz"
@@ -205,7 +205,7 @@ def _evaluate_run(run: AblationRun, models: EvalModels) -> dict[str, Any]:
 
 def plan_runs(entries: Sequence[ManifestEntry], out_dir: Path, settings: AblationSettings) -> list[AblationRun]:
     """Every (preset, sketch) run in table order, with its folder; checks names and presets first."""
-    from ..optim import PRESETS
+    from .optim import PRESETS
 
     presets = list(dict.fromkeys(settings.presets))
     if not presets:
@@ -263,7 +263,7 @@ def run_ablation(
         recorded with its ``error`` and left out of the table; other errors stop the ablation
         (finished runs are kept and skipped next time).
     """
-    from ..pipeline import Interrupted, animate
+    from .pipeline import Interrupted, animate
 
     settings = settings or AblationSettings()
     out_dir = Path(out_dir)
