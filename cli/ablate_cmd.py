@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from enum import Enum
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -10,18 +9,9 @@ import typer
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+from .choices import MotionKind, Schedule
 from .common import console, err_console, fail, guarded
 from .eval_cmd import _CLIP_HELP, _OFFLINE_HELP, _XCLIP_HELP, Device, methods_table, print_skipped
-
-
-class MotionKind(str, Enum):
-    livesketch = "livesketch"
-    field = "field"
-
-
-class Schedule(str, Enum):
-    joint = "joint"
-    paper = "paper"
 
 
 _MANIFEST_HELP = (

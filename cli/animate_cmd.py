@@ -2,51 +2,14 @@
 
 from __future__ import annotations
 
-from enum import Enum
 from pathlib import Path
 from typing import Annotated, List, Optional
 
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+from .choices import Device, DType, MotionKind, Passes, Preset, Schedule
 from .common import console, err_console, fail, guarded
-
-
-class Preset(str, Enum):
-    paper = "paper"
-    livesketch = "livesketch"
-    no_la = "no-la"
-    no_arap = "no-arap"
-    fast = "fast"
-
-
-class MotionKind(str, Enum):
-    livesketch = "livesketch"
-    field = "field"
-
-
-class Schedule(str, Enum):
-    joint = "joint"
-    paper = "paper"
-
-
-class Passes(str, Enum):
-    two = "two"
-    single = "single"
-
-
-class Device(str, Enum):
-    auto = "auto"
-    cpu = "cpu"
-    cuda = "cuda"
-    mps = "mps"
-
-
-class DType(str, Enum):
-    auto = "auto"
-    float32 = "float32"
-    float16 = "float16"
-    bfloat16 = "bfloat16"
 
 
 def _terms_text(terms: dict[str, float]) -> str:

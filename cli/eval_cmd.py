@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any, Mapping, Optional, Sequence
 
@@ -10,14 +9,8 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
+from .choices import Device
 from .common import console, err_console, fail, guarded
-
-
-class Device(str, Enum):
-    auto = "auto"
-    cpu = "cpu"
-    cuda = "cuda"
-    mps = "mps"
 
 
 _CLIP_HELP = "CLIP model of sketch-to-video consistency: hub id or local folder."

@@ -51,9 +51,8 @@ def recover(sketch, target, network, regularised, steps=STEPS):
     return optimise(sketch, model, guidance, regularizers, config).points
 
 
-# Every (motion, network, regulariser) case runs under `make test-slow`; the default run keeps one
-# case per motion and covers both networks and both regulariser settings (suite time on 2 cores).
-DEFAULT_CASES = {("translate", "livesketch", False), ("rotate", "livesketch", True), ("rotate", "field", True), ("wave", "field", False)}
+# Every (motion, network, regulariser) case runs in the default suite except the known failures,
+# which run (as xfail) under `make test-slow`.
 # Known failure, kept visible: LiveSketch's local path decodes ONE 128-d code into every offset, and
 # within 100 steps it does not move a single stroke against a still sketch (RMS 2.1-2.4 px from a
 # start of 2.8 px at lr 0.001-0.005); the field network recovers the same wave.
@@ -61,10 +60,9 @@ KNOWN_FAILURES = {("wave", "livesketch", False), ("wave", "livesketch", True)}
 
 
 def _marks(case):
-    marks = [] if case in DEFAULT_CASES else [pytest.mark.slow]
     if case in KNOWN_FAILURES:
-        marks.append(pytest.mark.xfail(reason="LiveSketch network: single-stroke wave not recovered in 100 steps", strict=False))
-    return marks
+        return [pytest.mark.slow, pytest.mark.xfail(reason="LiveSketch network: single-stroke wave not recovered in 100 steps", strict=False)]
+    return []
 
 
 CASES = [
