@@ -96,7 +96,7 @@ def _check_finite(terms: dict[str, torch.Tensor], step: int, run_dir: Path | Non
     for name, value in terms.items():
         if not torch.isfinite(value).all():
             kept = f"; the last good checkpoint is kept in {run_dir}" if run_dir else ""
-            raise NonFiniteLossError(f"loss term '{name}' became {float(value)} at step {step}{kept}")
+            raise NonFiniteLossError(f"loss term '{name}' became {float(value.detach())} at step {step}{kept}")
 
 
 def _merge(regularizers: Iterable[Regularizer], points: torch.Tensor, affine: torch.Tensor | None) -> dict[str, torch.Tensor]:
