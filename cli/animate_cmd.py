@@ -28,6 +28,7 @@ def animate(
     fps: Annotated[float, typer.Option(help="Playback frames per second of the outputs.", min=0.1)] = 8.0,
     model: Annotated[str, typer.Option(help="Text-to-video model: hub id or local folder.")] = "ali-vilab/text-to-video-ms-1.7b",
     revision: Annotated[Optional[str], typer.Option(help="Hub revision (branch, tag or commit) of --model.")] = None,
+    offline: Annotated[bool, typer.Option("--offline", help="Never contact the Hugging Face hub: use --model PATH or the local cache only (like HF_HUB_OFFLINE=1).")] = False,
     device: Annotated[Device, typer.Option(help="Where to run: auto picks cuda, then mps, then cpu.")] = Device.auto,
     dtype: Annotated[DType, typer.Option(help="Precision of the prior: auto = float16 on CUDA, float32 elsewhere.")] = DType.auto,
     seed: Annotated[int, typer.Option(help="Seed of the network initialisation and every random draw.")] = 0,
@@ -71,7 +72,7 @@ def animate(
         if target is not None and not target.is_file():
             raise fail(f"target not found: {target}")
         config = RunConfig(sketch=str(sketch), prompt=prompt or "", negative_prompt=negative_prompt,
-                           target=str(target) if target else None, model=model, revision=revision,
+                           target=str(target) if target else None, model=model, revision=revision, offline=offline,
                            device=device.value, dtype=dtype.value, canvas_size=canvas,
                            max_segment_length=max_segment_length, fps=fps, motion_kind=motion.value)
         apply_preset(config, preset.value)

@@ -83,6 +83,7 @@ def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callabl
         revision=config.revision,
         negative_prompt=config.negative_prompt,
         config=config.guidance,
+        local_files_only=True if config.offline else None,
     )
     estimate = estimate_step_seconds(guidance, device, config)
     if estimate is not None and estimate > 60:

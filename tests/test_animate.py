@@ -113,6 +113,15 @@ def test_missing_model_is_one_clear_line(tmp_path):
     assert "someone/not-a-model" in message and "--model" in message
 
 
+def test_offline_flag_fails_at_once_without_the_environment_variable(tmp_path, monkeypatch):
+    monkeypatch.delenv("HF_HUB_OFFLINE", raising=False)
+    monkeypatch.setenv("HF_HOME", str(tmp_path / "hf"))
+    result = _cli("animate", HORSE, "a horse", "--model", "someone/not-a-model", "--offline", "--steps", "1",
+                  "--run-dir", tmp_path / "run")
+    assert result.exit_code == 2
+    assert "someone/not-a-model" in result.output and "Traceback" not in result.output
+
+
 def test_bad_inputs_exit_2(tmp_path, tiny_model):
     assert _cli("animate", tmp_path / "nope.svg", "x").exit_code == 2
     assert _cli("animate", HORSE).exit_code == 2  # no prompt, no target

@@ -107,6 +107,8 @@ class RunConfig:
     model: str = "ali-vilab/text-to-video-ms-1.7b"
     """Hub id or local folder of the text-to-video model."""
     revision: str | None = None
+    offline: bool = False
+    """Never contact the hub: use only a local folder or the Hugging Face cache."""
     device: str = "auto"
     dtype: str = "auto"
     canvas_size: int = 256
