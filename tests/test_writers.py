@@ -484,10 +484,8 @@ ROUND_TRIP_SVG = """<svg xmlns="http://www.w3.org/2000/svg" viewBox="-40 15 300 
 
 
 def test_round_trip_through_reader(tmp_path):
-    try:
-        from sketchmotion import load_sketch
-    except ImportError:
-        pytest.skip("sketchmotion.svg.reader is not available yet")
+    from sketchmotion import load_sketch
+
     source = tmp_path / "in.svg"
     source.write_text(ROUND_TRIP_SVG)
     sketch = load_sketch(source)
@@ -513,10 +511,8 @@ def _assert_reloads_as(back: Sketch, anim: Animation, frame_idx: int) -> None:
 
 
 def test_corpus_round_trip(corpus, tmp_path):
-    try:
-        from sketchmotion import load_sketch
-    except ImportError:
-        pytest.skip("sketchmotion.svg.reader is not available yet")
+    from sketchmotion import load_sketch
+
     for index, source in enumerate(corpus):
         sketch = load_sketch(source)
         anim = _animation(sketch, num_frames=2, seed=index)

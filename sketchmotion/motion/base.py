@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import abc
 import contextlib
 from dataclasses import dataclass
 from typing import Iterator
@@ -42,7 +43,7 @@ def seeded(seed: int) -> Iterator[None]:
         yield
 
 
-class MotionModel(nn.Module):
+class MotionModel(nn.Module, abc.ABC):
     """Base of the motion networks: rest pose, centre, units, parameter groups.
 
     Subclasses build ``self.local_modules`` and ``self.global_modules`` (``nn.ModuleList``; the
@@ -69,8 +70,9 @@ class MotionModel(nn.Module):
         self.local_modules = nn.ModuleList()
         self.global_modules = nn.ModuleList()
 
-    def forward(self) -> MotionOutput:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abc.abstractmethod
+    def forward(self) -> MotionOutput:
+        """The control points of every frame; each network defines how (abstract: not instantiable)."""
 
     def _output(self, local_ref: torch.Tensor, affine: torch.Tensor) -> MotionOutput:
         """Assemble the output from local offsets in reference px ``(F, P, 2)`` and ``affine (F, 2, 3)`` in canvas px."""

@@ -19,6 +19,7 @@ import torch
 from ..conventions import REFERENCE_CANVAS
 from ..errors import NonFiniteLossError
 from ..io import atomic_path
+from ..motion import PathOptimizers
 from ..render import coverage_to_rgb, rasterize
 from ..svg.sketch import Sketch
 from .config import OptimConfig
@@ -138,10 +139,10 @@ def optimise(
     unit = REFERENCE_CANVAS / sketch.canvas_size
     schedule_paper = config.regularizer_schedule == "paper" and bool(regularizers)
 
-    # ---- optimisers (both paths, each zeroed every pass), refinement MLP, random generator
+    # ---- optimisers (both paths, both zeroed before every pass), refinement MLP, random generator
     betas, eps = tuple(config.adam_betas), config.adam_eps
-    opt_local = torch.optim.Adam(list(model.local_parameters()), lr=config.lr_local, betas=betas, eps=eps)
-    opt_global = torch.optim.Adam(list(model.global_parameters()), lr=config.lr_global, betas=betas, eps=eps)
+    optimizers = PathOptimizers(model, config.lr_local, config.lr_global, betas=betas, eps=eps)
+    opt_local, opt_global = optimizers.optimizers
     refiner = opt_refine = None
     if schedule_paper:
         refiner = RefinementMLP(config.num_frames, sketch.canvas_size).to(device, dtype)
@@ -182,10 +183,6 @@ def optimise(
         with atomic_path(checkpoint_path) as tmp:
             torch.save(state, tmp)
 
-    def zero_all() -> None:
-        opt_local.zero_grad(set_to_none=True)
-        opt_global.zero_grad(set_to_none=True)
-
     def render(points: torch.Tensor, edge: float) -> torch.Tensor:
         coverage = rasterize(points, segments, widths, config.render_size, canvas_size=sketch.canvas_size, edge=edge)
         return coverage_to_rgb(coverage)
@@ -216,7 +213,7 @@ def optimise(
             logged: dict[str, float] = {}
 
             for pass_name, guidance_scale, optimizer in passes:
-                zero_all()
+                optimizers.zero_grad()
                 # ---- render and losses
                 out = model()
                 frames = render(out.points, edge)
@@ -229,8 +226,7 @@ def optimise(
                 sum(terms.values()).backward()
                 if optimizer is None:
                     clip(model.parameters())
-                    opt_local.step()
-                    opt_global.step()
+                    optimizers.step()
                 else:
                     clip(p for group in optimizer.param_groups for p in group["params"])
                     optimizer.step()
@@ -240,7 +236,7 @@ def optimise(
                         logged[f"{name}{suffix}"] = float(value.detach())
                 for name, value in guided.terms.items():
                     logged[f"{name}{suffix}"] = float(value)
-            zero_all()
+            optimizers.zero_grad()
 
             # ---- the paper's second stage: refine the guided points on LA + ARAP + fidelity
             if schedule_paper:
