@@ -8,7 +8,7 @@ Part 2, the paper's claim in miniature: the target motion gets per-frame jitter 
 points; the presets livesketch (no LA, no ARAP), no-la, no-arap and paper are compared on the
 motion metrics (length change, ARAP energy, jitter) and on RMS error to the CLEAN motion.
 
-    .venv/bin/python bench/recovery.py [--steps 150] [--quick]
+    .venv/bin/python bench/recovery.py [--steps 300] [--quick]
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ def run(sketch, target_frames, network, preset, schedule, steps, clean=None, tra
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--steps", type=int, default=150, help="step budget per run")
+    parser.add_argument("--steps", type=int, default=300, help="step budget per run")
     parser.add_argument("--sketch", default=str(ROOT / "examples" / "wine_glass.svg"), help="sketch to move")
     parser.add_argument("--jitter", type=float, default=1.5, help="px of per-frame jitter in part 2")
     parser.add_argument("--quick", action="store_true", help="part 1 with the field network only")
@@ -90,20 +90,23 @@ def main() -> None:
                 print(f"| {network} | {schedule} | {motion} | {steps_txt} | {secs_txt} | {rms_error(points, target):.3f} | "
                       f"{seconds / args.steps:.3f} |", flush=True)
 
-    print(f"\n## Part 2: jittered target ({args.jitter} px per frame and point), rotate motion, field network, joint")
-    print("| preset | RMS to clean px | length change | ARAP energy | jitter | motion magnitude |")
-    print("|---|---|---|---|---|---|")
+    print(f"\n## Part 2: jittered target ({args.jitter} px per frame and point), rotate motion, joint schedule")
+    print("| network | preset | RMS to clean px | length change | ARAP energy | jitter | motion magnitude |")
+    print("|---|---|---|---|---|---|---|")
     clean = known_motion(sketch, "rotate", FRAMES)
     noisy = jittered(clean, args.jitter, seed=0)
     noisy_frames = render(noisy, sketch)
     reference = motion_metrics(Animation(sketch, noisy))
-    print(f"| (the jittered target) | {rms_error(noisy, clean):.3f} | {reference['length_change']:.4f} | "
-          f"{reference['arap_energy']:.3f} | {reference['jitter']:.3f} | {reference['motion_magnitude']:.3f} |")
-    for preset in ("livesketch", "no-la", "no-arap", "paper"):
-        points, _, _ = run(sketch, noisy_frames, "field", preset, "joint", args.steps)
-        metrics = motion_metrics(Animation(sketch, points))
-        print(f"| {preset} | {rms_error(points, clean):.3f} | {metrics['length_change']:.4f} | {metrics['arap_energy']:.3f} | "
-              f"{metrics['jitter']:.3f} | {metrics['motion_magnitude']:.3f} |", flush=True)
+    truth = motion_metrics(Animation(sketch, clean))
+    for label, points, metrics in (("(the clean motion)", clean, truth), ("(the jittered target)", noisy, reference)):
+        print(f"| – | {label} | {rms_error(points, clean):.3f} | {metrics['length_change']:.4f} | "
+              f"{metrics['arap_energy']:.3f} | {metrics['jitter']:.3f} | {metrics['motion_magnitude']:.3f} |")
+    for network in networks:
+        for preset in ("livesketch", "no-la", "no-arap", "paper"):
+            points, _, _ = run(sketch, noisy_frames, network, preset, "joint", args.steps)
+            metrics = motion_metrics(Animation(sketch, points))
+            print(f"| {network} | {preset} | {rms_error(points, clean):.3f} | {metrics['length_change']:.4f} | "
+                  f"{metrics['arap_energy']:.3f} | {metrics['jitter']:.3f} | {metrics['motion_magnitude']:.3f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -224,6 +224,32 @@ def test_one_optimizer_over_parameter_groups_zeroes_everything(two_stroke_sketch
     }
 
 
+
+def test_flat_lr_scaling_scales_only_the_flat_layers(two_stroke_sketch):
+    """With flat_lr_scaling the two Linear(F·P·H → H) layers step with lr · H / fan-in; the rest with lr."""
+    model = build_motion_model("livesketch", two_stroke_sketch, FRAMES)
+    flat = {id(layer.weight): layer for layer in model.flat_layers()}
+    assert len(flat) == 2 and all(layer.in_features == FRAMES * model.num_points * 128 for layer in flat.values())
+    plain = PathOptimizers(model, lr_local=1e-2, lr_global=1e-3)
+    scaled = PathOptimizers(model, lr_local=1e-2, lr_global=1e-3, flat_lr_scaling=True)
+    assert [len(o.param_groups) for o in plain.optimizers] == [1, 1]
+    scaled.set_lr(2e-2, 4e-3)
+    for optimizer, base in zip(scaled.optimizers, (2e-2, 4e-3)):
+        for group in optimizer.param_groups:
+            for param in group["params"]:
+                want = base * 128 / flat[id(param)].in_features if id(param) in flat else base
+                assert group["lr"] == pytest.approx(want)
+    # after one step from the same gradient, a flat weight moves 1/(F·P) as far as without scaling
+    before = model.local_in[0].weight.detach().clone()
+    _random_loss(model()).backward()
+    scaled.set_lr(1e-2, 1e-3)
+    scaled.step()
+    moved = (model.local_in[0].weight.detach() - before).abs().max()
+    assert moved == pytest.approx(1e-2 / (FRAMES * model.num_points), rel=1e-3)
+    # Adam's first step is lr · sign(g): every weight of the flat layer moves exactly lr / (F·P)
+    assert build_motion_model("field", two_stroke_sketch, FRAMES).lr_scales() == {}
+
+
 # ---------------------------------------------------------------- units, dtype, state
 @pytest.mark.parametrize("kind", KINDS)
 def test_canvas_size_does_not_change_the_motion(kind):

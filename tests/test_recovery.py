@@ -11,6 +11,7 @@ import json
 
 import pytest
 import torch
+import torch.nn.functional as F
 from typer.testing import CliRunner
 
 from sketchmotion import Animation
@@ -24,7 +25,12 @@ from sketchmotion.svg.sketch import Sketch
 from sketchmotion.svg.writer import sketch_to_svg
 from sketchmotion_cli.app import app
 
-FRAMES, SIZE, STEPS = 8, 128, 100
+FRAMES, SIZE = 8, 128
+# Step budget per network. The LiveSketch network decodes ONE 128-d code into every offset through a
+# per-output last layer, so Adam moves each output at about the same speed whatever its gradient:
+# a 20-px swing takes it about twice the steps the field network needs (measured: the waving stroke
+# is at 1.89 px RMS after 100 steps, 1.18 after 200; the field network is under 1 px after 100).
+STEPS = {"field": 100, "livesketch": 200}
 
 
 def small_sketch() -> Sketch:
@@ -42,32 +48,22 @@ def render(points: torch.Tensor, sketch: Sketch, size: int = SIZE) -> torch.Tens
     return coverage_to_rgb(rasterize(points, sketch.segments, sketch.segment_widths, size, canvas_size=sketch.canvas_size))
 
 
-def recover(sketch, target, network, regularised, steps=STEPS):
+def recover(sketch, target, network, regularised, steps=None):
     config = apply_target_defaults(RunConfig(motion_kind=network)).optim
-    config.steps, config.num_frames, config.render_size = steps, FRAMES, SIZE
+    config.steps = STEPS[network] if steps is None else steps
+    config.num_frames, config.render_size = FRAMES, SIZE
     regularizers = [LengthAreaLoss(sketch, LossConfig()), ARAPLoss(sketch, LossConfig())] if regularised else []
     model = build_motion_model(network, sketch, FRAMES)
     guidance = TargetVideoGuidance(render(target, sketch))
     return optimise(sketch, model, guidance, regularizers, config).points
 
 
-# Every (motion, network, regulariser) case runs in the default suite except the known failures,
-# which run (as xfail) under `make test-slow`.
-# Known failure, kept visible: LiveSketch's local path decodes ONE 128-d code into every offset, and
-# within 100 steps it does not move a single stroke against a still sketch (RMS 2.1-2.4 px from a
-# start of 2.8 px at lr 0.001-0.005); the field network recovers the same wave.
-KNOWN_FAILURES = {("wave", "livesketch", False), ("wave", "livesketch", True)}
-
-
-def _marks(case):
-    if case in KNOWN_FAILURES:
-        return [pytest.mark.slow, pytest.mark.xfail(reason="LiveSketch network: single-stroke wave not recovered in 100 steps", strict=False)]
-    return []
-
-
+# Every (motion, network, regulariser) case runs in the default suite. The hardest, the plain
+# LiveSketch wave, ends at about 1.2 px: its error sits in one frame where the waving stroke and a
+# neighbour trade parts (an alternative explanation of the same image, which LA + ARAP rule out:
+# 0.75 px with the regularisers).
 CASES = [
-    pytest.param(motion, network, regularised, id=f"{motion}-{network}-{'la+arap' if regularised else 'plain'}",
-                 marks=_marks((motion, network, regularised)))
+    pytest.param(motion, network, regularised, id=f"{motion}-{network}-{'la+arap' if regularised else 'plain'}")
     for motion in ("translate", "rotate", "wave")
     for network in ("livesketch", "field")
     for regularised in (False, True)
@@ -94,6 +90,34 @@ def test_target_loss_is_zero_at_the_target_and_reaches_far():
     guidance(render(rest, sketch), 0).loss.backward()
     pull = -rest.grad[-1, :, 0].sum()  # last frame's target is 12 px to the right
     assert pull > 0
+
+
+def test_spectral_pyramid_equals_blurring_each_level():
+    """The one-FFT loss equals the sum of per-level Gaussian-blur distances (zero-padded, kornia)."""
+    import math
+
+    from kornia.filters import gaussian_blur2d
+
+    from sketchmotion.guidance.target import TargetConfig, pyramid_loss
+
+    generator = torch.Generator().manual_seed(0)
+    ink = (torch.rand(3, 1, 96, 96, generator=generator) > 0.9).float()
+    target = (torch.rand(3, 1, 96, 96, generator=generator) > 0.9).float()
+    sigmas = (0.0, 2.0, 8.0, 16.0)  # px of a 128-px frame; blurred levels of >= 1 px are sampled faithfully
+    scale, pad = 96 / 128, 64
+    for level, sigma in enumerate(sigmas):
+        x, y = F.pad(ink, (pad,) * 4), F.pad(target, (pad,) * 4)
+        if sigma > 0:
+            s = sigma * scale
+            k = 2 * math.ceil(5 * s) + 1
+            x, y = gaussian_blur2d(x, (k, k), (s, s)), gaussian_blur2d(y, (k, k), (s, s))
+        want = (x - y).pow(2).sum() / (y.pow(2).sum() / target.numel())
+        weights = tuple(1.0 if i == level else 0.0 for i in range(len(sigmas)))
+        got = pyramid_loss(ink, target, TargetConfig(sigmas=sigmas, level_weights=weights))
+        assert float(got) == pytest.approx(float(want), rel=1e-4), sigma
+    total = pyramid_loss(ink.requires_grad_(True), target, TargetConfig(sigmas=sigmas))
+    total.backward()
+    assert torch.isfinite(ink.grad).all() and ink.grad.abs().sum() > 0
 
 
 def test_animate_cli_with_target_npz(tmp_path):

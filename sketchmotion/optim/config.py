@@ -41,6 +41,10 @@ class OptimConfig:
     """Classifier-free guidance scale of the local pass."""
     guidance_scale_global: float = 40.0
     """Classifier-free guidance scale of the global pass."""
+    flat_lr_scaling: bool = False
+    """Multiply the learning rate of the LiveSketch network's two flat ``Linear(F·P·H → H)`` layers by
+    ``1 / (F·P)`` (the µP rule for Adam: their pre-activations otherwise move ``F·P`` times further
+    per step than a hidden layer's). Off: LiveSketch's training; on for target-video guidance."""
     adam_betas: tuple[float, float] = (0.9, 0.9)
     adam_eps: float = 1e-6
     lr_init: float = 0.002
@@ -214,7 +218,6 @@ def apply_target_defaults(config: RunConfig) -> RunConfig:
     optim.lr_global = 0.01
     optim.lr_delay_steps = 10
     if config.motion_kind == "livesketch":
-        # its local head maps ONE 128-d code to every offset, so each Adam step moves all points
-        # coherently (~128 x lr px): with exact gradients 0.005 overshoots
-        optim.lr_local = 0.001
+        optim.flat_lr_scaling = True
+        optim.lr_local = 0.01
     return config

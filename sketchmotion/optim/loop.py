@@ -88,11 +88,6 @@ class _InterruptFlag:
             signal.signal(signal.SIGINT, previous)
 
 
-def _set_lr(optimizer: torch.optim.Optimizer, lr: float) -> None:
-    for group in optimizer.param_groups:
-        group["lr"] = lr
-
-
 def _check_finite(terms: dict[str, torch.Tensor], step: int, run_dir: Path | None) -> None:
     for name, value in terms.items():
         if not torch.isfinite(value).all():
@@ -141,7 +136,7 @@ def optimise(
 
     # ---- optimisers (both paths, both zeroed before every pass), refinement MLP, random generator
     betas, eps = tuple(config.adam_betas), config.adam_eps
-    optimizers = PathOptimizers(model, config.lr_local, config.lr_global, betas=betas, eps=eps)
+    optimizers = PathOptimizers(model, config.lr_local, config.lr_global, betas=betas, eps=eps, flat_lr_scaling=config.flat_lr_scaling)
     opt_local, opt_global = optimizers.optimizers
     refiner = opt_refine = None
     if schedule_paper:
@@ -206,8 +201,7 @@ def optimise(
             factor = 1.0 if config.constant_lr else livesketch_lr_factor(
                 step, config.steps, config.lr_init, config.lr_final, config.lr_delay_mult, config.lr_delay_steps
             )
-            _set_lr(opt_local, config.lr_local * factor)
-            _set_lr(opt_global, config.lr_global * factor)
+            optimizers.set_lr(config.lr_local * factor, config.lr_global * factor)
             progress = step / max(config.steps - 1, 1)
             edge = config.edge_start + (config.edge_end - config.edge_start) * progress
             logged: dict[str, float] = {}
