@@ -8,7 +8,7 @@ from typing import Annotated, List, Optional
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from .choices import Device, DType, MotionKind, Passes, Preset, Schedule
+from .choices import Device, DType, Fit, MotionKind, Passes, Preset, Schedule
 from .common import console, err_console, fail, guarded
 
 
@@ -49,6 +49,7 @@ def animate(
     t_max: Annotated[int, typer.Option(help="Timesteps are sampled in [t-min, t-max).", min=1, max=1000)] = 950,
     negative_prompt: Annotated[str, typer.Option(help="Prompt for the unconditional branch of classifier-free guidance.")] = "",
     canvas: Annotated[int, typer.Option(help="Canvas size in px the sketch is fitted into.", min=16, max=4096)] = 256,
+    fit: Annotated[Fit, typer.Option(help="How the drawing is placed in the canvas: content fits its tight bounds (5% margin); viewbox keeps the document's own frame (its viewBox), so stroke widths and framing keep their proportions.")] = Fit.content,
     max_segment_length: Annotated[Optional[float], typer.Option(help="Subdivide segments longer than this (canvas px) for more control points.", min=1)] = None,
     checkpoint_every: Annotated[int, typer.Option(help="Write a checkpoint every N steps.", min=1)] = 50,
     export_size: Annotated[int, typer.Option(help="Width in px of exported raster outputs.", min=16, max=4096)] = 512,
@@ -73,7 +74,7 @@ def animate(
             raise fail(f"target not found: {target}")
         config = RunConfig(sketch=str(sketch), prompt=prompt or "", negative_prompt=negative_prompt,
                            target=str(target) if target else None, model=model, revision=revision, offline=offline,
-                           device=device.value, dtype=dtype.value, canvas_size=canvas,
+                           device=device.value, dtype=dtype.value, canvas_size=canvas, fit=fit.value,
                            max_segment_length=max_segment_length, fps=fps, motion_kind=motion.value)
         apply_preset(config, preset.value)
         if target is not None:
@@ -104,7 +105,7 @@ def animate(
         run_folder = run_dir
 
     columns = [
-        TextColumn("[bold]animating"),
+        TextColumn("[bold]{task.fields[phase]}"),
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
@@ -113,7 +114,11 @@ def animate(
         TextColumn("{task.fields[terms]}"),
     ]
     with Progress(*columns, console=err_console, transient=False) as bar:
-        task = bar.add_task("animate", total=config.optim.steps, terms="", completed=0)
+        # an indeterminate bar while the sketch and the model load; the step bar starts when they are ready
+        task = bar.add_task("animate", total=None, terms="", phase="loading")
+
+        def on_ready(steps: int) -> None:
+            bar.reset(task, total=steps, phase="animating", terms="")
 
         def on_step(info) -> None:
             bar.update(task, completed=info.step, terms=_terms_text(info.terms))
@@ -126,6 +131,7 @@ def animate(
             progress=on_step,
             log=lambda message: err_console.print(f"[yellow]{message}[/]", highlight=False),
             export_size=export_size,
+            on_ready=on_ready,
         )
     console.print(f"run folder: [bold]{result.run_dir}[/]  ({result.result.step} steps)")
     for path in result.outputs:

@@ -40,3 +40,8 @@ class DType(str, Enum):
     float32 = "float32"
     float16 = "float16"
     bfloat16 = "bfloat16"
+
+
+class Fit(str, Enum):
+    content = "content"
+    viewbox = "viewbox"

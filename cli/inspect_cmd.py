@@ -12,6 +12,7 @@ from rich.table import Table
 
 from sketchmotion.errors import InputError
 
+from .choices import Fit
 from .common import console, err_console, guarded
 
 MAX_STROKE_ROWS = 40
@@ -33,6 +34,7 @@ def inspect(
     canvas: Annotated[
         int, typer.Option("--canvas", min=8, max=16384, help="Side of the square canvas the sketch is fitted into, px.")
     ] = 256,
+    fit: Annotated[Fit, typer.Option("--fit", help="How the drawing is placed in the canvas: content fits its tight bounds (5% margin); viewbox keeps the document's own frame (its viewBox), so stroke widths and framing keep their proportions.")] = Fit.content,
     max_segment_length: Annotated[
         Optional[float],
         typer.Option("--max-segment-length", min=0.01, help="Split cubic segments longer than this (canvas px) to add control points."),
@@ -49,7 +51,7 @@ def inspect(
     if target.is_dir():
         _inspect_run(target, as_json, pictures)
         return
-    _inspect_svg(target, output, as_json, canvas, max_segment_length, size)
+    _inspect_svg(target, output, as_json, canvas, max_segment_length, size, fit.value)
 
 
 RUN_PICTURES = ("losses.png", "motion.png", "filmstrip.png")
@@ -113,7 +115,8 @@ def _inspect_run(run_dir: Path, as_json: bool, pictures: bool) -> None:
 
 
 def _inspect_svg(
-    path: Path, output: Path | None, as_json: bool, canvas: int, max_segment_length: float | None, size: int | None
+    path: Path, output: Path | None, as_json: bool, canvas: int, max_segment_length: float | None, size: int | None,
+    fit: str = "content",
 ) -> None:
     from sketchmotion.geometry.mesh import delaunay_triangles
     from sketchmotion.svg.mesh_picture import PICTURE_FORMATS, write_mesh_picture
@@ -122,7 +125,7 @@ def _inspect_svg(
 
     if output is not None and output.suffix.lower() not in PICTURE_FORMATS:
         raise InputError(f"the picture must be .png or .svg, got {output.name!r}")
-    sketch = load_sketch(path, canvas_size=canvas, max_segment_length=max_segment_length)
+    sketch = load_sketch(path, canvas_size=canvas, max_segment_length=max_segment_length, fit=fit)
     triangles = delaunay_triangles(sketch.points)
     summary = sketch_summary(sketch, triangles)
     if output is not None:

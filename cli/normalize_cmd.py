@@ -10,6 +10,7 @@ from rich.markup import escape
 
 from sketchmotion.errors import InputError
 
+from .choices import Fit
 from .common import console, err_console, guarded
 
 
@@ -31,6 +32,7 @@ def normalize(
             help="Write the drawing fitted into an N x N px canvas instead of keeping the input's viewBox and coordinates.",
         ),
     ] = None,
+    fit: Annotated[Fit, typer.Option("--fit", help="With --canvas: how the drawing is placed in the canvas: content fits its tight bounds (5% margin); viewbox keeps the document's own frame (its viewBox), so stroke widths and framing keep their proportions.")] = Fit.content,
     max_segment_length: Annotated[
         Optional[float],
         typer.Option(
@@ -53,7 +55,7 @@ def normalize(
         raise InputError(f"the output must be an .svg file, got {output.name!r}")
     if output.is_dir():
         raise InputError(f"{output} is a folder; give a file name ending in .svg")
-    sketch = load_sketch(source, canvas_size=canvas or 256, max_segment_length=max_segment_length)
+    sketch = load_sketch(source, canvas_size=canvas or 256, max_segment_length=max_segment_length, fit=fit.value)
     coordinates = "canvas" if canvas else "source"
     atomic_write_text(output, sketch_to_svg(sketch, coordinates=coordinates))
     for warning in sketch.warnings:

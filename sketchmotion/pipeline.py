@@ -122,8 +122,14 @@ def animate(
     progress: Callable[[StepInfo], None] | None = None,
     log: Callable[[str], None] = lambda message: None,
     export_size: int = 512,
+    on_ready: Callable[[int], None] | None = None,
 ) -> AnimateResult:
-    """Run (or resume) one animation and write its run folder and ``outputs``."""
+    """Run (or resume) one animation and write its run folder and ``outputs``.
+
+    The sketch, the motion network and the guidance (the text-to-video model) are loaded first;
+    only then is the run folder created, so a failed load leaves nothing behind. ``on_ready(steps)``
+    is called once loading is done, just before the first step (the CLI starts its bar there).
+    """
     from .losses import ARAPLoss, LengthAreaLoss
     from .motion import build_motion_model
     from .writers import write_outputs
@@ -137,10 +143,8 @@ def animate(
     if resume:
         if not (run_dir / CONFIG_NAME).is_file():
             raise InputError(f"cannot resume: {run_dir} has no {CONFIG_NAME}")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    config.save(run_dir / CONFIG_NAME)
 
-    sketch = load_sketch(config.sketch, canvas_size=config.canvas_size, max_segment_length=config.max_segment_length)
+    sketch = load_sketch(config.sketch, canvas_size=config.canvas_size, max_segment_length=config.max_segment_length, fit=config.fit)
     for warning in sketch.warnings:
         log(f"warning: {warning}")
     device = resolve_device(config.device)
@@ -156,6 +160,10 @@ def animate(
     if losses.lambda_arap > 0:
         regularizers.append(ARAPLoss(sketch, losses).to(device))
 
+    run_dir.mkdir(parents=True, exist_ok=True)
+    config.save(run_dir / CONFIG_NAME)
+    if on_ready is not None:
+        on_ready(config.optim.steps)
     started = time.perf_counter()
     result = optimise(
         sketch,

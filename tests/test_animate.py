@@ -108,9 +108,11 @@ def test_missing_model_is_one_clear_line(tmp_path):
     )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
-    lines = [line for line in proc.stderr.splitlines() if line.strip() and "animating" not in line]
+    lines = [line for line in proc.stderr.splitlines() if line.strip() and "loading" not in line]
     message = " ".join(lines)
     assert "someone/not-a-model" in message and "--model" in message
+    assert "0/1" not in proc.stderr  # the step bar never started
+    assert not (tmp_path / "run").exists()  # a failed load leaves no run folder behind
 
 
 def test_offline_flag_fails_at_once_without_the_environment_variable(tmp_path, monkeypatch):

@@ -76,6 +76,20 @@ def test_inspect_options_change_the_counts(runner, sketch_file):
     assert finer["canvas_size"] == 512 and finer["segments"] > base["segments"] and finer["strokes"] == base["strokes"]
 
 
+def test_fit_viewbox_through_inspect_and_normalize(runner, sketch_file, tmp_path):
+    framed = json.loads(runner.invoke(app, ["inspect", str(sketch_file), "--json", "--fit", "viewbox"]).stdout)
+    fitted = json.loads(runner.invoke(app, ["inspect", str(sketch_file), "--json"]).stdout)
+    assert framed["mapping"]["scale"] == pytest.approx(256 / max(framed["mapping"]["view_box"][2:]))
+    assert framed["mapping"]["offset"] == [0.0, 64.0]  # the 200 x 100 page centred on the square canvas
+    assert fitted["mapping"]["offset"] != framed["mapping"]["offset"]
+    out = tmp_path / "n.svg"
+    result = runner.invoke(app, ["normalize", str(sketch_file), "-o", str(out), "--canvas", "256", "--fit", "viewbox"])
+    assert result.exit_code == 0, result.output
+    assert load_sketch(out).num_points == load_sketch(sketch_file).num_points
+    bad = runner.invoke(app, ["inspect", str(sketch_file), "--fit", "page"])
+    assert bad.exit_code == 2 and "page" in bad.output
+
+
 def test_inspect_writes_png_and_svg_pictures(runner, sketch_file, tmp_path):
     png, picture_svg = tmp_path / "mesh.png", tmp_path / "out" / "mesh.svg"
     assert runner.invoke(app, ["inspect", str(sketch_file), "-o", str(png), "--size", "300"]).exit_code == 0

@@ -237,6 +237,57 @@ def test_local_files_only_is_offline_without_the_environment(monkeypatch, tmp_pa
     assert time.perf_counter() - started < 2.0
 
 
+def _no_proxies(monkeypatch) -> None:
+    for name in ("HTTP_PROXY", "HTTPS_PROXY", "ALL_PROXY", "http_proxy", "https_proxy", "all_proxy"):
+        monkeypatch.delenv(name, raising=False)
+
+
+def _closed_port() -> int:
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def test_unreachable_hub_fails_fast_when_online(monkeypatch, tmp_path):
+    """Offline mode off, nothing cached, no network: a 3-s probe, not huggingface_hub's retry loop."""
+    monkeypatch.delenv("HF_HUB_OFFLINE", raising=False)
+    monkeypatch.delenv("TRANSFORMERS_OFFLINE", raising=False)
+    monkeypatch.setenv("HF_HOME", str(tmp_path))
+    monkeypatch.setenv("HF_ENDPOINT", f"http://127.0.0.1:{_closed_port()}")
+    _no_proxies(monkeypatch)
+    started = time.perf_counter()
+    with pytest.raises(ModelNotFoundError) as caught:
+        loader.resolve_model_source("ali-vilab/text-to-video-ms-1.7b")
+    assert time.perf_counter() - started < 5.0
+    message = str(caught.value)
+    assert "unreachable" in message and "127.0.0.1" in message and "huggingface-cli download" in message
+
+
+def test_probe_counts_any_http_answer_as_reachable(monkeypatch):
+    import http.server
+    import threading
+
+    class NotFound(http.server.BaseHTTPRequestHandler):
+        def do_HEAD(self):
+            self.send_response(404)
+            self.end_headers()
+
+        def log_message(self, *args):
+            pass
+
+    _no_proxies(monkeypatch)
+    server = http.server.HTTPServer(("127.0.0.1", 0), NotFound)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        assert loader.probe_hub(f"http://127.0.0.1:{server.server_port}", timeout=2.0) is None
+    finally:
+        server.shutdown()
+    assert "unreachable" in loader.probe_hub(f"http://127.0.0.1:{_closed_port()}", timeout=2.0)
+
+
 def test_offline_failure_imports_no_model_library(tmp_path):
     """In a fresh interpreter (hub libraries not imported yet) the failure is immediate and light."""
     code = (

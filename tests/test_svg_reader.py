@@ -225,6 +225,36 @@ def test_stroke_width_scales_with_the_transform():
 
 
 # ------------------------------------------------------------------------------------------ document frame
+def test_fit_viewbox_keeps_the_document_frame():
+    body = '<path d="M 100 100 C 110 90 120 110 130 100" stroke="black" stroke-width="3" fill="none"/>'
+    content = load(body)
+    framed = load(body, fit="viewbox")
+    # the 256-unit page onto a 256-px canvas: coordinates and widths unchanged
+    assert framed.mapping.scale == 1.0 and framed.mapping.offset_x == 0.0 and framed.mapping.offset_y == 0.0
+    assert framed.points[0].tolist() == [100.0, 100.0] and framed.strokes[0].style.width == 3.0
+    assert content.strokes[0].style.width > 20  # tight bounds blow the small drawing up
+    half = load(body, fit="viewbox", canvas_size=128)
+    assert half.mapping.scale == 0.5 and half.strokes[0].style.width == 1.5
+    # a non-square viewBox is centred like a browser's xMidYMid meet
+    wide = load(body, attrs='viewBox="0 0 512 256"', fit="viewbox")
+    assert wide.mapping.scale == 0.5 and wide.mapping.offset_y == 64.0
+    assert np.allclose(source_points(wide), source_points(content), atol=1e-4)
+    # drawing outside the frame is kept but named
+    outside = load('<path d="M -50 10 L 60 10" stroke="black"/>', fit="viewbox")
+    assert any("outside its viewBox" in w for w in outside.warnings)
+    assert not any("outside" in w for w in framed.warnings)
+    with pytest.raises(ConfigError, match="fit"):
+        load(body, fit="page")
+
+
+@pytest.mark.parametrize("path", corpus_files()[:3], ids=lambda p: p.stem)
+def test_corpus_keeps_its_stroke_width_with_fit_viewbox(path):
+    sketch = load_sketch(path, fit="viewbox")
+    widths = {round(stroke.style.source_width * sketch.mapping.scale, 6) for stroke in sketch.strokes}
+    assert {round(stroke.style.width, 6) for stroke in sketch.strokes} == widths
+    assert sketch.mapping.scale == pytest.approx(256 / max(sketch.mapping.view_box[2:]))
+
+
 def test_view_box_with_offset_and_non_square_aspect():
     sketch = load(f'<path d="M -50 -20 L 150 80" {STROKE}/>', attrs='viewBox="-50 -20 200 100" width="10cm" height="5cm"')
     mapping = sketch.mapping

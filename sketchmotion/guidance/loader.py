@@ -242,6 +242,33 @@ def offline_requested(local_files_only: bool | None = None) -> bool:
     return bool(getattr(constants, "HF_HUB_OFFLINE", False))
 
 
+def hub_endpoint() -> str:
+    """The hub's base URL: ``HF_ENDPOINT`` (mirrors, private hubs) or ``https://huggingface.co``."""
+    return (os.environ.get("HF_ENDPOINT") or "https://huggingface.co").rstrip("/")
+
+
+def probe_hub(endpoint: str | None = None, timeout: float = 3.0) -> str | None:
+    """``None`` when the hub answers an HTTP request within ``timeout`` seconds, else why not.
+
+    Any HTTP status counts as reachable (the download reports the status itself); proxies from the
+    environment are honoured (urllib reads ``HTTPS_PROXY``/``NO_PROXY``). Without this probe a
+    machine with no network waits ~25 s in huggingface_hub's own retries before failing.
+    """
+    import urllib.error
+    import urllib.request
+
+    url = endpoint or hub_endpoint()
+    request = urllib.request.Request(url, method="HEAD", headers={"User-Agent": "sketchmotion"})
+    try:
+        with urllib.request.urlopen(request, timeout=timeout):
+            return None
+    except urllib.error.HTTPError:
+        return None
+    except (urllib.error.URLError, OSError, ValueError) as exc:
+        reason = getattr(exc, "reason", exc)
+        return f"{url} is unreachable ({reason})"
+
+
 def hub_cache_dir() -> Path:
     """The Hugging Face hub cache folder, from the environment as it is now.
 
@@ -574,6 +601,9 @@ def _download_snapshot(
 ) -> ModelSource:
     """Download the files :func:`select_hub_files` picks (the only network access of sketchmotion)."""
     hint = _how_to_get(canonical, option)
+    unreachable = probe_hub()
+    if unreachable:
+        raise ModelNotFoundError(f"{layout.kind} {canonical} is not cached in {cache} and the hub {unreachable}; {hint}")
     from huggingface_hub import HfApi, snapshot_download
     from huggingface_hub.errors import RepositoryNotFoundError, RevisionNotFoundError
 

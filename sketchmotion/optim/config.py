@@ -117,6 +117,9 @@ class RunConfig:
     dtype: str = "auto"
     canvas_size: int = 256
     """Canvas the sketch is fitted into (losses are expressed in 256-px units whatever this is)."""
+    fit: str = "content"
+    """How the sketch is placed in the canvas: ``content`` (tight bounds, 5% margin) or ``viewbox``
+    (the document's own frame); see :func:`sketchmotion.svg.load_sketch`."""
     max_segment_length: float | None = None
     fps: float = 8.0
     motion_kind: Literal["livesketch", "field"] = "livesketch"

@@ -105,11 +105,16 @@ _NON_FINITE_WORD_RE = re.compile(r"\b(nan|inf|infinity)\b", re.IGNORECASE)
 
 
 # ------------------------------------------------------------------------------------------ API
+FITS = ("content", "viewbox")
+"""How a drawing is placed in the square canvas (see :func:`load_sketch`)."""
+
+
 def load_sketch(
     path: str | os.PathLike,
     canvas_size: int = 256,
     max_segment_length: float | None = None,
     margin: float = 0.05,
+    fit: str = "content",
 ) -> Sketch:
     """Read an SVG file (or gzipped ``.svgz``) into a :class:`Sketch` fitted into the canvas.
 
@@ -118,7 +123,12 @@ def load_sketch(
         canvas_size: side of the square canvas, px.
         max_segment_length: optional, canvas px: cubics longer than this (arc length) are split
             by de Casteljau (the shape is unchanged; more control points to deform).
-        margin: free border on the longer side of the drawing, as a fraction of the canvas.
+        margin: free border on the longer side of the drawing, as a fraction of the canvas
+            (``fit="content"`` only).
+        fit: ``"content"`` fits the drawing's tight bounds into the canvas (with ``margin``);
+            ``"viewbox"`` fits the document's own frame (its viewBox, else its width × height from
+            the origin) as a browser shows it, so stroke widths and the framing keep their
+            proportions to the page (LiveSketch's sketches are drawn on a 256 viewBox for this).
 
     Returns:
         The sketch: ``points (P, 2)`` float32 canvas px, ``segments (S, 4)`` long with shared
@@ -131,7 +141,7 @@ def load_sketch(
         ConfigError: an option out of range.
     """
     data = read_svg_bytes(path)
-    return sketch_from_svg(data, canvas_size, max_segment_length, margin, source=str(path))
+    return sketch_from_svg(data, canvas_size, max_segment_length, margin, source=str(path), fit=fit)
 
 
 def sketch_from_svg(
@@ -140,9 +150,12 @@ def sketch_from_svg(
     max_segment_length: float | None = None,
     margin: float = 0.05,
     source: str | None = None,
+    fit: str = "content",
 ) -> Sketch:
     """Like :func:`load_sketch` for SVG text or bytes already in memory. ``source`` names it in messages."""
     _check_options(canvas_size, max_segment_length, margin)
+    if fit not in FITS:
+        raise ConfigError(f"fit must be one of {', '.join(FITS)}, got {fit!r}")
     name = Path(source).name if source else "the SVG"
     data = svg.encode("utf-8") if isinstance(svg, str) else bytes(svg)
     if len(data) > MAX_FILE_BYTES:
@@ -150,7 +163,7 @@ def sketch_from_svg(
     root = parse_svg_root(data, name)
     reader = _DocumentReader(root, name)
     reader.read()
-    return reader.build(int(canvas_size), margin, max_segment_length, source)
+    return reader.build(int(canvas_size), margin, max_segment_length, source, fit)
 
 
 # ------------------------------------------------------------------------------------------ file checks
@@ -694,7 +707,7 @@ class _DocumentReader:
         return np.eye(2)
 
     # ---------------------------------------------------------------- building the sketch
-    def build(self, canvas_size: int, margin: float, max_segment_length: float | None, source: str | None) -> Sketch:
+    def build(self, canvas_size: int, margin: float, max_segment_length: float | None, source: str | None, fit: str = "content") -> Sketch:
         if not self.raws:
             notes = self.warnings()
             detail = f" ({'; '.join(notes[:3])}{'; …' if len(notes) > 3 else ''})" if notes else ""
@@ -709,7 +722,15 @@ class _DocumentReader:
         bounds = cubic_bounds(everything)
         widths = [raw.source_width for raw in self.raws if raw.source_width is not None]
         view_box, width_attr, height_attr = self.document_frame(bounds, max(widths, default=0.0))
-        mapping = fit_mapping(bounds, canvas_size, margin, view_box, width_attr, height_attr)
+        if fit == "viewbox":
+            vx, vy, vw, vh = view_box
+            frame = (vx, vy, vx + vw, vy + vh)
+            mapping = fit_mapping(frame, canvas_size, 0.0, view_box, width_attr, height_attr)
+            outside = bounds[0] < frame[0] - 1e-9 or bounds[1] < frame[1] - 1e-9 or bounds[2] > frame[2] + 1e-9 or bounds[3] > frame[3] + 1e-9
+            if outside:
+                self.note("part of the drawing lies outside its viewBox and is off the canvas (use --fit content to fit the drawing)")
+        else:
+            mapping = fit_mapping(bounds, canvas_size, margin, view_box, width_attr, height_attr)
         offset = np.array([mapping.offset_x, mapping.offset_y])
         stroke_ctrl = [_stroke_cubics(raw, mapping.scale) * mapping.scale + offset for raw in self.raws]
         if max_segment_length is not None:
