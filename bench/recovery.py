@@ -2,7 +2,8 @@
 
 Part 1: steps (and seconds on this CPU) to reach 1 px RMS of the control points for each network
 (livesketch, field), each regulariser schedule (joint, paper) and each known motion (translate by
-12 px, rotate by 15°, one stroke waving), with target-video guidance (8 frames, 128 px).
+12 px, rotate by 15°, one stroke waving ±25°), with target-video guidance (8 frames, 128 px), on
+two sketches: the recovery tests' synthetic one (8 one-cubic strokes) and examples/wine_glass.svg.
 
 Part 2, the paper's claim in miniature: the target motion gets per-frame jitter of the control
 points; the presets livesketch (no LA, no ARAP), no-la, no-arap and paper are compared on the
@@ -24,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sketchmotion import Animation, load_sketch  # noqa: E402
 from sketchmotion.evaluation import motion_metrics  # noqa: E402
-from sketchmotion.evaluation.recovery import jittered, known_motion, rms_error  # noqa: E402
+from sketchmotion.evaluation.recovery import jittered, known_motion, rms_error, synthetic_sketch  # noqa: E402
 from sketchmotion.guidance.target import TargetVideoGuidance  # noqa: E402
 from sketchmotion.losses import ARAPLoss, LengthAreaLoss  # noqa: E402
 from sketchmotion.motion import build_motion_model  # noqa: E402
@@ -67,30 +68,34 @@ def run(sketch, target_frames, network, preset, schedule, steps, clean=None, tra
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=300, help="step budget per run")
-    parser.add_argument("--sketch", default=str(ROOT / "examples" / "wine_glass.svg"), help="sketch to move")
+    parser.add_argument("--sketch", default=str(ROOT / "examples" / "wine_glass.svg"), help="the real sketch to move (part 1 and 2)")
     parser.add_argument("--jitter", type=float, default=1.5, help="px of per-frame jitter in part 2")
-    parser.add_argument("--quick", action="store_true", help="part 1 with the field network only")
+    parser.add_argument("--quick", action="store_true", help="the field network only")
     args = parser.parse_args()
     torch.set_num_threads(2)
     sketch = load_sketch(args.sketch, canvas_size=SIZE)
-    print(f"sketch {Path(args.sketch).name}: {sketch.num_strokes} strokes, {sketch.num_points} points; "
-          f"{FRAMES} frames at {SIZE} px; budget {args.steps} steps; torch threads {torch.get_num_threads()}")
+    sketches = {"synthetic": synthetic_sketch(canvas_size=SIZE), Path(args.sketch).stem: sketch}
+    for name, item in sketches.items():
+        print(f"sketch {name}: {item.num_strokes} strokes, {item.num_points} points")
+    print(f"{FRAMES} frames at {SIZE} px; budget {args.steps} steps; torch threads {torch.get_num_threads()}")
 
     print("\n## Part 1: steps to 1 px RMS (target-video guidance, preset paper)")
-    print("| network | schedule | motion | steps to 1 px | seconds to 1 px | final RMS px | s/step |")
-    print("|---|---|---|---|---|---|---|")
+    print("| sketch | network | schedule | motion | start RMS px | steps to 1 px | seconds to 1 px | final RMS px | s/step |")
+    print("|---|---|---|---|---|---|---|---|---|")
     networks = ["field"] if args.quick else ["livesketch", "field"]
-    for network in networks:
-        for schedule in ("joint", "paper"):
-            for motion in ("translate", "rotate", "wave"):
-                target = known_motion(sketch, motion, FRAMES)
-                points, reached, seconds = run(sketch, render(target, sketch), network, "paper", schedule, args.steps, track=target)
-                steps_txt = str(reached["step"]) if reached["step"] else f"> {args.steps}"
-                secs_txt = f"{reached['seconds']:.1f}" if reached["seconds"] else "-"
-                print(f"| {network} | {schedule} | {motion} | {steps_txt} | {secs_txt} | {rms_error(points, target):.3f} | "
-                      f"{seconds / args.steps:.3f} |", flush=True)
+    for name, item in sketches.items():
+        for network in networks:
+            for schedule in ("joint", "paper"):
+                for motion in ("translate", "rotate", "wave"):
+                    target = known_motion(item, motion, FRAMES)
+                    start = rms_error(item.points[None].expand_as(target), target)
+                    points, reached, seconds = run(item, render(target, item), network, "paper", schedule, args.steps, track=target)
+                    steps_txt = str(reached["step"]) if reached["step"] else f"> {args.steps}"
+                    secs_txt = f"{reached['seconds']:.1f}" if reached["seconds"] else "-"
+                    print(f"| {name} | {network} | {schedule} | {motion} | {start:.2f} | {steps_txt} | {secs_txt} | "
+                          f"{rms_error(points, target):.3f} | {seconds / args.steps:.3f} |", flush=True)
 
-    print(f"\n## Part 2: jittered target ({args.jitter} px per frame and point), rotate motion, joint schedule")
+    print(f"\n## Part 2: {Path(args.sketch).stem}, jittered target ({args.jitter} px per frame and point), rotate motion, joint schedule")
     print("| network | preset | RMS to clean px | length change | ARAP energy | jitter | motion magnitude |")
     print("|---|---|---|---|---|---|---|")
     clean = known_motion(sketch, "rotate", FRAMES)

@@ -8,7 +8,7 @@ from typing import Annotated, List, Optional
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from .choices import Device, DType, Fit, MotionKind, Passes, Preset, Schedule
+from .choices import Device, DType, Fit, MotionKind, Optimizer, Passes, Preset, Schedule
 from .common import console, err_console, fail, guarded
 
 
@@ -43,7 +43,8 @@ def animate(
     lambda_arap: Annotated[Optional[float], typer.Option(help="Weight of the ARAP term (paper 0.1).", min=0)] = None,
     guidance_scale: Annotated[float, typer.Option(help="Classifier-free guidance scale of the local pass.", min=0)] = 30.0,
     guidance_scale_global: Annotated[float, typer.Option(help="Classifier-free guidance scale of the global pass.", min=0)] = 40.0,
-    lr_local: Annotated[Optional[float], typer.Option(help="Learning rate of the local path (default 0.005).", min=0, show_default=False)] = None,
+    lr_local: Annotated[Optional[float], typer.Option(help="Learning rate of the local path (default 0.005; 0.01 with --target and the livesketch network).", min=0, show_default=False)] = None,
+    optimizer: Annotated[Optional[Optimizer], typer.Option(help="adam: LiveSketch's (the default); tensorwise-adam: one second moment per tensor, keeps relative gradient sizes (default with --target and the livesketch network).", show_default=False)] = None,
     lr_global: Annotated[Optional[float], typer.Option(help="Learning rate of the global path (default 1e-4; 0.01 with --target).", min=0, show_default=False)] = None,
     t_min: Annotated[int, typer.Option(help="Lowest diffusion timestep sampled by SDS.", min=0, max=999)] = 50,
     t_max: Annotated[int, typer.Option(help="Timesteps are sampled in [t-min, t-max).", min=1, max=1000)] = 950,
@@ -87,6 +88,8 @@ def animate(
         o.guidance_scale_local, o.guidance_scale_global = guidance_scale, guidance_scale_global
         if lr_local is not None:
             o.lr_local = lr_local
+        if optimizer is not None:
+            o.optimizer = optimizer.value
         if lr_global is not None:
             o.lr_global = lr_global
         if steps is not None:

@@ -45,3 +45,8 @@ class DType(str, Enum):
 class Fit(str, Enum):
     content = "content"
     viewbox = "viewbox"
+
+
+class Optimizer(str, Enum):
+    adam = "adam"
+    tensorwise_adam = "tensorwise-adam"

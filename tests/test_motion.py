@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import pytest
 import torch
 
@@ -13,6 +15,7 @@ from sketchmotion.motion import (
     MotionField,
     MotionOutput,
     PathOptimizers,
+    TensorwiseAdam,
     build_motion_model,
 )
 from sketchmotion.svg.sketch import Sketch
@@ -225,29 +228,57 @@ def test_one_optimizer_over_parameter_groups_zeroes_everything(two_stroke_sketch
 
 
 
-def test_flat_lr_scaling_scales_only_the_flat_layers(two_stroke_sketch):
-    """With flat_lr_scaling the two Linear(F·P·H → H) layers step with lr · H / fan-in; the rest with lr."""
+def test_tensorwise_adam_equals_adam_when_gradients_are_of_one_size():
+    torch.manual_seed(0)
+    signs = torch.randint(0, 2, (3, 5)).float() * 2 - 1
+    a, b = torch.zeros(3, 5, requires_grad=True), torch.zeros(3, 5, requires_grad=True)
+    adam = torch.optim.Adam([a], lr=0.1, betas=(0.9, 0.9), eps=1e-6)
+    mine = TensorwiseAdam([b], lr=0.1, betas=(0.9, 0.9), eps=1e-6)
+    for step in range(4):
+        scale = 1.0 + step  # the size changes over steps, but is equal across elements
+        for param, opt in ((a, adam), (b, mine)):
+            opt.zero_grad()
+            param.grad = signs * scale
+            opt.step()
+    assert torch.allclose(a, b, atol=1e-6)
+
+
+def test_tensorwise_adam_keeps_relative_gradient_sizes():
+    """Adam moves a weak and a strong coordinate equally; the tensor-wise one moves them 1 : 100."""
+    for kind, ratio in ((torch.optim.Adam, 1.0), (TensorwiseAdam, 0.01)):
+        x = torch.zeros(2, requires_grad=True)
+        opt = kind([x], lr=0.1)
+        for _ in range(3):
+            opt.zero_grad()
+            (x * torch.tensor([1.0, 0.01])).sum().backward()
+            opt.step()
+        assert float(x[1].detach() / x[0].detach()) == pytest.approx(ratio, rel=1e-3)
+
+
+def test_path_optimizers_tensorwise_resume_is_exact(two_stroke_sketch):
     model = build_motion_model("livesketch", two_stroke_sketch, FRAMES)
-    flat = {id(layer.weight): layer for layer in model.flat_layers()}
-    assert len(flat) == 2 and all(layer.in_features == FRAMES * model.num_points * 128 for layer in flat.values())
-    plain = PathOptimizers(model, lr_local=1e-2, lr_global=1e-3)
-    scaled = PathOptimizers(model, lr_local=1e-2, lr_global=1e-3, flat_lr_scaling=True)
-    assert [len(o.param_groups) for o in plain.optimizers] == [1, 1]
-    scaled.set_lr(2e-2, 4e-3)
-    for optimizer, base in zip(scaled.optimizers, (2e-2, 4e-3)):
-        for group in optimizer.param_groups:
-            for param in group["params"]:
-                want = base * 128 / flat[id(param)].in_features if id(param) in flat else base
-                assert group["lr"] == pytest.approx(want)
-    # after one step from the same gradient, a flat weight moves 1/(F·P) as far as without scaling
-    before = model.local_in[0].weight.detach().clone()
-    _random_loss(model()).backward()
-    scaled.set_lr(1e-2, 1e-3)
-    scaled.step()
-    moved = (model.local_in[0].weight.detach() - before).abs().max()
-    assert moved == pytest.approx(1e-2 / (FRAMES * model.num_points), rel=1e-3)
-    # Adam's first step is lr · sign(g): every weight of the flat layer moves exactly lr / (F·P)
-    assert build_motion_model("field", two_stroke_sketch, FRAMES).lr_scales() == {}
+    opt = PathOptimizers(model, lr_local=1e-2, lr_global=1e-2, tensorwise=True)
+    assert all(isinstance(o, TensorwiseAdam) for o in opt.optimizers)
+    assert isinstance(PathOptimizers(model).local, torch.optim.Adam)
+
+    def train(model, opt, steps):
+        for step in range(steps):
+            opt.zero_grad()
+            _random_loss(model(), seed=step).backward()
+            opt.step()
+
+    train(model, opt, 2)
+    saved_model = {k: v.clone() for k, v in model.state_dict().items()}
+    saved_opt = copy.deepcopy(opt.state_dict())
+    train(model, opt, 1)
+    straight = model().points.detach()
+    model.load_state_dict(saved_model)
+    resumed = PathOptimizers(model, lr_local=1e-2, lr_global=1e-2, tensorwise=True)
+    resumed.load_state_dict(saved_opt)
+    train(model, resumed, 1)
+    assert torch.equal(model().points.detach(), straight)
+    with pytest.raises(ValueError):
+        TensorwiseAdam([torch.zeros(1, requires_grad=True)], betas=(0.9, 1.0))
 
 
 # ---------------------------------------------------------------- units, dtype, state

@@ -5,7 +5,7 @@ import math
 import pytest
 
 from sketchmotion.errors import ConfigError
-from sketchmotion.optim import PRESETS, RunConfig, apply_preset, livesketch_lr_factor
+from sketchmotion.optim import PRESETS, RunConfig, apply_preset, apply_target_defaults, livesketch_lr_factor
 
 
 def test_schedule_warms_up_then_decays_to_final_ratio():
@@ -32,6 +32,19 @@ def test_presets_set_the_ablation_weights(preset):
         assert (cfg.optim.guidance_scale_local, cfg.optim.guidance_scale_global) == (30.0, 40.0)
     if preset == "fast":
         assert cfg.optim.passes == "single" and cfg.optim.steps < 1000
+    assert cfg.optim.optimizer == "adam"  # LiveSketch's optimiser for every SDS preset
+
+
+def test_target_defaults_per_network():
+    live = apply_target_defaults(RunConfig(motion_kind="livesketch")).optim
+    field = apply_target_defaults(RunConfig(motion_kind="field")).optim
+    assert live.passes == field.passes == "single" and live.lr_global == field.lr_global == 0.01
+    assert (live.optimizer, live.lr_local) == ("tensorwise-adam", 0.01)
+    assert (field.optimizer, field.lr_local) == ("adam", 0.005)
+    bad = RunConfig()
+    bad.optim.optimizer = "sgd"
+    with pytest.raises(ConfigError, match="optimizer"):
+        bad.optim.validate()
 
 
 def test_unknown_preset_and_bad_values():

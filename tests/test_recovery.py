@@ -15,7 +15,7 @@ import torch.nn.functional as F
 from typer.testing import CliRunner
 
 from sketchmotion import Animation
-from sketchmotion.evaluation.recovery import known_motion, rms_error
+from sketchmotion.evaluation.recovery import known_motion, rms_error, synthetic_sketch
 from sketchmotion.guidance.target import TargetVideoGuidance, load_target_frames
 from sketchmotion.losses import ARAPLoss, LengthAreaLoss, LossConfig
 from sketchmotion.motion import build_motion_model
@@ -25,32 +25,21 @@ from sketchmotion.svg.sketch import Sketch
 from sketchmotion.svg.writer import sketch_to_svg
 from sketchmotion_cli.app import app
 
-FRAMES, SIZE = 8, 128
-# Step budget per network. The LiveSketch network decodes ONE 128-d code into every offset through a
-# per-output last layer, so Adam moves each output at about the same speed whatever its gradient:
-# a 20-px swing takes it about twice the steps the field network needs (measured: the waving stroke
-# is at 1.89 px RMS after 100 steps, 1.18 after 200; the field network is under 1 px after 100).
-STEPS = {"field": 100, "livesketch": 200}
+FRAMES, SIZE, STEPS = 8, 128, 100
 
 
 def small_sketch() -> Sketch:
     """Eight CLIPasso-like strokes (one cubic each) in a 128-px canvas."""
-    generator = torch.Generator().manual_seed(3)
-    strokes = []
-    for _ in range(8):
-        start = torch.rand(2, generator=generator) * 60 + 34
-        steps = torch.randn(3, 2, generator=generator) * 12
-        strokes.append(torch.cat([start[None], start[None] + steps.cumsum(0)]).numpy())
-    return Sketch.from_strokes(strokes, canvas_size=SIZE, widths=2.5)
+    return synthetic_sketch()
 
 
 def render(points: torch.Tensor, sketch: Sketch, size: int = SIZE) -> torch.Tensor:
     return coverage_to_rgb(rasterize(points, sketch.segments, sketch.segment_widths, size, canvas_size=sketch.canvas_size))
 
 
-def recover(sketch, target, network, regularised, steps=None):
+def recover(sketch, target, network, regularised, steps=STEPS):
     config = apply_target_defaults(RunConfig(motion_kind=network)).optim
-    config.steps = STEPS[network] if steps is None else steps
+    config.steps = steps
     config.num_frames, config.render_size = FRAMES, SIZE
     regularizers = [LengthAreaLoss(sketch, LossConfig()), ARAPLoss(sketch, LossConfig())] if regularised else []
     model = build_motion_model(network, sketch, FRAMES)
@@ -58,10 +47,11 @@ def recover(sketch, target, network, regularised, steps=None):
     return optimise(sketch, model, guidance, regularizers, config).points
 
 
-# Every (motion, network, regulariser) case runs in the default suite. The hardest, the plain
-# LiveSketch wave, ends at about 1.2 px: its error sits in one frame where the waving stroke and a
-# neighbour trade parts (an alternative explanation of the same image, which LA + ARAP rule out:
-# 0.75 px with the regularisers).
+# Every (motion, network, regulariser) case runs in the default suite. The hardest is the plain
+# LiveSketch wave (about 1.2 px): its error sits in one frame where the waving stroke and a
+# neighbour trade parts, another explanation of nearly the same image, which LA + ARAP rule out.
+# It passes because target mode steps that network with TensorwiseAdam: under Adam every output
+# coordinate of its per-output last layer moves at the same speed (1.9 px after 100 steps).
 CASES = [
     pytest.param(motion, network, regularised, id=f"{motion}-{network}-{'la+arap' if regularised else 'plain'}")
     for motion in ("translate", "rotate", "wave")

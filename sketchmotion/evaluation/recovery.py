@@ -16,6 +16,23 @@ from ..svg.sketch import Sketch
 KNOWN_MOTIONS = ("translate", "rotate", "wave")
 
 
+def synthetic_sketch(num_strokes: int = 8, canvas_size: int = 128, seed: int = 3, width: float = 2.5) -> Sketch:
+    """CLIPasso-like strokes, one random cubic each, in the middle of a ``canvas_size`` canvas.
+
+    Each stroke starts at a uniform point of the central ``60/128`` of the canvas and its three
+    further control points follow by Gaussian steps of ``12/128`` of the canvas. The recovery tests
+    and ``bench/recovery.py`` use the default (8 strokes, 128 px, seed 3).
+    """
+    generator = torch.Generator().manual_seed(seed)
+    unit = canvas_size / 128.0
+    strokes = []
+    for _ in range(num_strokes):
+        start = (torch.rand(2, generator=generator) * 60 + 34) * unit
+        steps = torch.randn(3, 2, generator=generator) * 12 * unit
+        strokes.append(torch.cat([start[None], start[None] + steps.cumsum(0)]).numpy())
+    return Sketch.from_strokes(strokes, canvas_size=canvas_size, widths=width * unit)
+
+
 def _rotate(offsets: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
     """Rotate ``offsets (..., 2)`` by ``angle`` (broadcast to ``offsets[..., 0]``), radians, y down."""
     cos, sin = torch.cos(angle), torch.sin(angle)

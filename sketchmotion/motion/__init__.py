@@ -22,7 +22,7 @@ from .base import MotionModel, MotionOutput
 from .config import MotionConfig
 from .field import MotionField
 from .livesketch import LiveSketchMotion
-from .optimizer import PathOptimizers
+from .optimizer import PathOptimizers, TensorwiseAdam
 
 MOTION_KINDS = ("livesketch", "field")
 
@@ -34,6 +34,7 @@ __all__ = [
     "MotionModel",
     "MotionOutput",
     "PathOptimizers",
+    "TensorwiseAdam",
     "build_motion_model",
 ]
 

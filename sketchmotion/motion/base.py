@@ -96,20 +96,6 @@ class MotionModel(nn.Module, abc.ABC):
         """Parameters of the global path (the per-frame affine heads) only."""
         return list(self.global_modules.parameters())
 
-    def flat_layers(self) -> list[nn.Linear]:
-        """Linear layers whose fan-in grows with the sketch (``F·P·H`` inputs); none by default.
-
-        Adam moves every weight by about ``lr`` per step whatever its gradient's scale, so a Linear
-        layer's pre-activations move by about ``lr · ‖x‖₁``, proportional to its fan-in. A layer
-        with ``F·P`` times the fan-in of a hidden layer therefore moves ``F·P`` times further per
-        step; :meth:`lr_scales` gives such layers ``hidden / fan_in`` (the µP rule for Adam).
-        """
-        return []
-
-    def lr_scales(self) -> dict[int, float]:
-        """``{id(parameter): factor}`` on the learning rate of the :meth:`flat_layers` weights (``hidden / fan_in``)."""
-        return {id(layer.weight): self.config.hidden / layer.in_features for layer in self.flat_layers()}
-
     def parameter_groups(self, lr_local: float, lr_global: float) -> list[dict]:
         """Optimiser groups ``[{"name": "local", ...}, {"name": "global", ...}]`` with their learning rates.
 

@@ -35,11 +35,6 @@ Differences from the reference code, on purpose:
   optimisers); and the training loop must zero both groups every pass (the reference never zeroes
   the global one) — :class:`~sketchmotion.motion.PathOptimizers` does.
 
-Optional, off by default (LiveSketch's training): ``PathOptimizers(..., flat_lr_scaling=True)``
-multiplies the learning rate of the two flat layers by ``H / (F·P·H) = 1 / (F·P)``. Under Adam
-their pre-activations otherwise move about ``F·P`` times further per step than a hidden layer's
-(``lr · ‖x‖₁``, and ``‖x‖₁ ≈ 0.6·F·P·H``), so the LayerNorm'd code that every offset is decoded
-from is re-drawn at every step; see :meth:`MotionModel.flat_layers`.
 """
 
 from __future__ import annotations
@@ -108,10 +103,6 @@ class LiveSketchMotion(MotionModel):
                     layer.bias.mul_(gain)
         self.local_modules.extend([self.project_points, self.local_in, self.local_body, self.local_out])
         self.global_modules.extend([self.global_shared, self.translation_head, self.rotation_head, self.shear_head, self.scale_head])
-
-    def flat_layers(self) -> list[nn.Linear]:
-        """The two ``Linear(F·P·H → H)`` layers (local and global path) that read the flattened features."""
-        return [self.local_in[0], self.global_shared[0]]
 
     @staticmethod
     def count_parameters(num_points: int, num_frames: int, hidden: int = 128) -> int:

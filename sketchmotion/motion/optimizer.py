@@ -1,9 +1,18 @@
-"""One Adam optimiser per motion path, zeroed together.
+"""One optimiser per motion path, zeroed together; and a tensor-wise Adam.
 
 LiveSketch steps the local and the global path with separate optimisers (different learning
 rates, and a local and a global guidance pass per step) but only ever zeroes the local one, so the
 global path's gradient keeps accumulating over passes and steps. :class:`PathOptimizers` keeps the
 two optimisers and always zeroes both.
+
+Adam divides every element's gradient by its own running RMS, so each weight moves by about ``lr``
+per step whatever the size of its gradient. The LiveSketch network decodes one code into every
+offset through a last layer with one row per output coordinate: under Adam every output therefore
+moves at about the same speed, and a weak pull (a still stroke drawn toward a neighbour's ink) is
+followed as fast as the strong one that should win. :class:`TensorwiseAdam` keeps ONE second
+moment per parameter tensor, so the gradients inside a tensor keep their relative sizes (the rule
+Adam-mini, Zhang et al. 2024, applies to its default blocks; per-row blocks would normalise each
+output coordinate separately again).
 """
 
 from __future__ import annotations
@@ -15,26 +24,61 @@ import torch
 from .base import MotionModel
 
 
-def _groups(params: list[torch.nn.Parameter], lr: float, scales: dict[int, float]) -> list[dict]:
-    """Param groups of one path: the unscaled parameters, then one group per distinct scale."""
-    by_scale: dict[float, list[torch.nn.Parameter]] = {}
-    for param in params:
-        by_scale.setdefault(scales.get(id(param), 1.0), []).append(param)
-    ordered = sorted(by_scale.items(), key=lambda item: item[0] != 1.0)
-    return [{"params": group, "lr": lr * scale, "lr_scale": scale} for scale, group in ordered]
+class TensorwiseAdam(torch.optim.Optimizer):
+    """Adam with one second-moment estimate per parameter tensor.
+
+    ``m ← β₁ m + (1 − β₁) g``; ``v ← β₂ v + (1 − β₂) mean(g²)`` (one number per tensor);
+    ``p ← p − lr · m̂ / (√v̂ + eps)`` with Adam's bias corrections ``m̂ = m / (1 − β₁ᵗ)``,
+    ``v̂ = v / (1 − β₂ᵗ)``. A tensor whose elements all have gradients of one size steps exactly as
+    under Adam; elements with smaller gradients step proportionally less.
+
+    Args:
+        params: parameters or param groups.
+        lr: learning rate.
+        betas: ``(β₁, β₂)``.
+        eps: added to ``√v̂``.
+    """
+
+    def __init__(self, params, lr: float = 1e-3, betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-8) -> None:
+        if not (lr >= 0 and eps >= 0 and len(betas) == 2 and all(0.0 <= beta < 1.0 for beta in betas)):
+            raise ValueError(f"invalid TensorwiseAdam settings: lr={lr}, betas={betas}, eps={eps}")
+        super().__init__(params, {"lr": lr, "betas": tuple(betas), "eps": eps})
+
+    @torch.no_grad()
+    def step(self, closure=None):
+        """One update of every parameter that has a gradient; returns ``closure()`` when given."""
+        loss = None
+        if closure is not None:
+            with torch.enable_grad():
+                loss = closure()
+        for group in self.param_groups:
+            beta1, beta2 = group["betas"]
+            for param in group["params"]:
+                if param.grad is None:
+                    continue
+                grad = param.grad
+                state = self.state[param]
+                if not state:
+                    state["step"] = 0
+                    state["exp_avg"] = torch.zeros_like(param, memory_format=torch.preserve_format)
+                    state["exp_avg_sq"] = torch.zeros((), dtype=grad.dtype, device=grad.device)
+                state["step"] += 1
+                step = state["step"]
+                state["exp_avg"].lerp_(grad, 1.0 - beta1)
+                state["exp_avg_sq"].mul_(beta2).add_(grad.square().mean(), alpha=1.0 - beta2)
+                denominator = (state["exp_avg_sq"] / (1.0 - beta2**step)).sqrt().add_(group["eps"])
+                param.sub_(state["exp_avg"] / denominator, alpha=group["lr"] / (1.0 - beta1**step))
+        return loss
 
 
 class PathOptimizers:
-    """Adam for the local path (with the shared backbone) and Adam for the global path.
+    """An optimiser for the local path (with the shared backbone) and one for the global path.
 
     Args:
         model: the motion model.
         lr_local, lr_global: base learning rates (LiveSketch: 0.005 and 1e-4).
-        betas, eps: Adam settings shared by both (LiveSketch: (0.9, 0.9), 1e-6).
-        flat_lr_scaling: multiply the learning rate of the network's flat layers by
-            :meth:`~sketchmotion.motion.MotionModel.lr_scales` (``hidden / fan_in``); off in LiveSketch.
-
-    Every param group carries ``"lr_scale"``; :meth:`set_lr` sets ``lr = base · lr_scale`` per group.
+        betas, eps: settings shared by both (LiveSketch: (0.9, 0.9), 1e-6).
+        tensorwise: use :class:`TensorwiseAdam` instead of Adam (LiveSketch: Adam).
 
     Use: ``opt.zero_grad()`` before every backward pass, then ``opt.step()`` (both paths),
     ``opt.step(global_=False)`` (local pass) or ``opt.step(local=False)`` (global pass).
@@ -47,17 +91,17 @@ class PathOptimizers:
         lr_global: float = 1e-4,
         betas: tuple[float, float] = (0.9, 0.9),
         eps: float = 1e-6,
-        flat_lr_scaling: bool = False,
+        tensorwise: bool = False,
     ) -> None:
-        scales = model.lr_scales() if flat_lr_scaling else {}
-        self.local = torch.optim.Adam(_groups(model.local_parameters(), lr_local, scales), betas=betas, eps=eps)
-        self.global_ = torch.optim.Adam(_groups(model.global_parameters(), lr_global, scales), betas=betas, eps=eps)
+        kind = TensorwiseAdam if tensorwise else torch.optim.Adam
+        self.local = kind(model.local_parameters(), lr=lr_local, betas=betas, eps=eps)
+        self.global_ = kind(model.global_parameters(), lr=lr_global, betas=betas, eps=eps)
 
     def set_lr(self, lr_local: float, lr_global: float) -> None:
-        """Set the base learning rate of each path (each group gets ``base · lr_scale``)."""
+        """Set the learning rate of each path (a schedule calls this every step)."""
         for optimizer, lr in ((self.local, lr_local), (self.global_, lr_global)):
             for group in optimizer.param_groups:
-                group["lr"] = lr * group.get("lr_scale", 1.0)
+                group["lr"] = lr
 
     @property
     def optimizers(self) -> tuple[torch.optim.Optimizer, torch.optim.Optimizer]:

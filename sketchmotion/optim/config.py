@@ -41,10 +41,10 @@ class OptimConfig:
     """Classifier-free guidance scale of the local pass."""
     guidance_scale_global: float = 40.0
     """Classifier-free guidance scale of the global pass."""
-    flat_lr_scaling: bool = False
-    """Multiply the learning rate of the LiveSketch network's two flat ``Linear(F·P·H → H)`` layers by
-    ``1 / (F·P)`` (the µP rule for Adam: their pre-activations otherwise move ``F·P`` times further
-    per step than a hidden layer's). Off: LiveSketch's training; on for target-video guidance."""
+    optimizer: Literal["adam", "tensorwise-adam"] = "adam"
+    """``adam``: LiveSketch's. ``tensorwise-adam``: Adam with ONE second moment per parameter tensor
+    (:class:`~sketchmotion.motion.TensorwiseAdam`), which keeps the relative sizes of the gradients
+    inside a tensor; used for the LiveSketch network with target-video guidance."""
     adam_betas: tuple[float, float] = (0.9, 0.9)
     adam_eps: float = 1e-6
     lr_init: float = 0.002
@@ -86,6 +86,7 @@ class OptimConfig:
             (self.num_frames >= 2, "frames must be >= 2"),
             (8 <= self.render_size <= 2048, "size must be between 8 and 2048"),
             (self.passes in ("two", "single"), "passes must be 'two' or 'single'"),
+            (self.optimizer in ("adam", "tensorwise-adam"), "optimizer must be 'adam' or 'tensorwise-adam'"),
             (self.regularizer_schedule in ("joint", "paper"), "regularizer schedule must be 'joint' or 'paper'"),
             (self.lr_local >= 0 and self.lr_global >= 0, "learning rates must be >= 0"),
             (self.checkpoint_every >= 1, "checkpoint-every must be >= 1"),
@@ -221,6 +222,6 @@ def apply_target_defaults(config: RunConfig) -> RunConfig:
     optim.lr_global = 0.01
     optim.lr_delay_steps = 10
     if config.motion_kind == "livesketch":
-        optim.flat_lr_scaling = True
+        optim.optimizer = "tensorwise-adam"
         optim.lr_local = 0.01
     return config

@@ -136,7 +136,7 @@ def optimise(
 
     # ---- optimisers (both paths, both zeroed before every pass), refinement MLP, random generator
     betas, eps = tuple(config.adam_betas), config.adam_eps
-    optimizers = PathOptimizers(model, config.lr_local, config.lr_global, betas=betas, eps=eps, flat_lr_scaling=config.flat_lr_scaling)
+    optimizers = PathOptimizers(model, config.lr_local, config.lr_global, betas=betas, eps=eps, tensorwise=config.optimizer == "tensorwise-adam")
     opt_local, opt_global = optimizers.optimizers
     refiner = opt_refine = None
     if schedule_paper:
