@@ -27,6 +27,7 @@ test-browser:
 bench:
 	$(BIN)/python bench/raster.py
 	$(BIN)/python bench/losses.py
+	$(BIN)/python bench/target.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

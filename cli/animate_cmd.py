@@ -23,7 +23,7 @@ def animate(
     output: Annotated[Optional[List[str]], typer.Option("--output", "-o", help="Output file(s): .gif .mp4 .svg .png (filmstrip) .html .lottie.json or a folder/ of frames; repeatable.")] = None,
     preset: Annotated[Preset, typer.Option(help="Named settings: paper (full method), livesketch (no LA/ARAP), no-la, no-arap, fast.")] = Preset.paper,
     steps: Annotated[Optional[int], typer.Option(help="Optimisation steps (preset default: 1000; fast: 200).", min=0)] = None,
-    frames: Annotated[int, typer.Option(help="Number of frames.", min=2, max=128)] = 24,
+    frames: Annotated[Optional[int], typer.Option(help="Number of frames (default 24; with --target, the target's).", min=2, max=128, show_default=False)] = None,
     size: Annotated[int, typer.Option(help="Render size in px of the frames given to the guidance.", min=8, max=2048)] = 256,
     fps: Annotated[float, typer.Option(help="Playback frames per second of the outputs.", min=0.1)] = 8.0,
     model: Annotated[str, typer.Option(help="Text-to-video model: hub id or local folder.")] = "ali-vilab/text-to-video-ms-1.7b",
@@ -80,6 +80,13 @@ def animate(
         apply_preset(config, preset.value)
         if target is not None:
             apply_target_defaults(config)
+        if frames is None:
+            if target is not None:
+                from sketchmotion.guidance.target import target_frame_count
+
+                frames = target_frame_count(target)
+            else:
+                frames = 24
         o = config.optim
         o.num_frames, o.render_size, o.seed, o.checkpoint_every = frames, size, seed, checkpoint_every
         o.regularizer_schedule = schedule.value

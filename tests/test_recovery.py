@@ -137,6 +137,30 @@ def test_animate_cli_with_target_npz(tmp_path):
     assert frames.shape == (FRAMES, 3, SIZE, SIZE) and frames.min() < 0.5
 
 
+def test_animate_cli_target_with_the_defaults(tmp_path):
+    """The public interface with everything else left at its default: the LiveSketch network, the
+    256-px canvas, and the frame count taken from the target."""
+    from sketchmotion import load_sketch
+
+    svg = tmp_path / "small.svg"
+    svg.write_text(sketch_to_svg(small_sketch(), coordinates="canvas"))
+    loaded = load_sketch(svg)
+    target_points = known_motion(loaded, "translate", FRAMES)
+    Animation(loaded, target_points, fps=8).save(tmp_path / "target.npz")
+    result = CliRunner().invoke(
+        app, ["animate", str(svg), "--target", str(tmp_path / "target.npz"), "--steps", "40", "--size", "96",
+              "--run-dir", str(tmp_path / "run")],
+        catch_exceptions=False,
+    )
+    assert result.exit_code == 0, result.output
+    anim = Animation.load(tmp_path / "run" / "animation.npz")
+    assert anim.num_frames == FRAMES
+    start = rms_error(loaded.points[None].expand_as(target_points), target_points)
+    assert rms_error(anim.points, target_points) < 0.25 * start
+    config = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert config["motion_kind"] == "livesketch" and config["optim"]["optimizer"] == "tensorwise-adam"
+
+
 def test_target_errors(tmp_path):
     sketch = small_sketch()
     Animation(sketch, known_motion(sketch, "rotate", 4)).save(tmp_path / "four.npz")

@@ -188,6 +188,29 @@ class TargetVideoGuidance:
         return cls(frames, config).to(device)
 
 
+def target_frame_count(path: str | Path) -> int:
+    """Frames of a target: an animation ``.npz`` or a GIF/MP4 (so ``--frames`` can default to it)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"target not found: {path}")
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
+        from ..animation import Animation
+
+        return Animation.load(path).num_frames
+    if suffix in _VIDEO_SUFFIXES:
+        import imageio.v3 as iio
+
+        try:
+            return int(np.asarray(iio.imread(path, index=None)).shape[0])
+        except Exception as exc:
+            raise InputError(f"cannot read target video {path}: {exc}") from None
+    raise InputError(f"unsupported target {path.name}: use an animation .npz, .gif or .mp4")
+
+
+_VIDEO_SUFFIXES = (".gif", ".mp4", ".webm", ".mov", ".avi")
+
+
 def load_target_frames(path: str | Path, sketch, num_frames: int, size: int, render: Callable[..., torch.Tensor] | None = None) -> torch.Tensor:
     """Target frames ``(F, 3, size, size)`` in [0, 1].
 
@@ -216,7 +239,7 @@ def load_target_frames(path: str | Path, sketch, num_frames: int, size: int, ren
             raise InputError("an animation target needs a renderer (render=...) to turn its points into frames")
         with torch.no_grad():
             return render(points, sketch, size).float()
-    if suffix in (".gif", ".mp4", ".webm", ".mov", ".avi"):
+    if suffix in _VIDEO_SUFFIXES:
         import imageio.v3 as iio
 
         try:
