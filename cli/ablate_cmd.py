@@ -9,7 +9,7 @@ import typer
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from .choices import MotionKind, Schedule
+from .choices import Fit, MotionKind, Optimizer, Schedule
 from .common import console, err_console, fail, guarded
 from .eval_cmd import _CLIP_HELP, _OFFLINE_HELP, _XCLIP_HELP, Device, methods_table, print_skipped
 
@@ -34,6 +34,8 @@ def ablate(
     xclip_model: Annotated[str, typer.Option("--xclip-model", metavar="ID|DIR", help=_XCLIP_HELP)] = "microsoft/xclip-base-patch32",
     motion: Annotated[MotionKind, typer.Option(help="Motion network of every run: livesketch or field.")] = MotionKind.livesketch,
     schedule: Annotated[Schedule, typer.Option(help="How LA and ARAP enter: joint (same backward) or paper (refinement MLP).")] = Schedule.joint,
+    optimizer: Annotated[Optimizer, typer.Option(help="Optimiser of every run: adam (LiveSketch's) or tensorwise-adam (one second moment per tensor).")] = Optimizer.adam,
+    fit: Annotated[Fit, typer.Option(help="How each sketch is placed in the canvas: content fits its tight bounds (5% margin); viewbox keeps the document's own frame.")] = Fit.content,
     seed: Annotated[int, typer.Option(help="Seed of every run.")] = 0,
     offline: Annotated[bool, typer.Option("--offline", help=_OFFLINE_HELP)] = False,
 ) -> None:
@@ -53,7 +55,7 @@ def ablate(
     local_files_only = True if offline else None
     settings = AblationSettings(
         presets=chosen, steps=steps, num_frames=frames, render_size=size, model=model, device=device.value,
-        motion_kind=motion.value, regularizer_schedule=schedule.value, seed=seed,
+        motion_kind=motion.value, regularizer_schedule=schedule.value, optimizer=optimizer.value, fit=fit.value, seed=seed,
         clip_model=clip_model, xclip_model=xclip_model, local_files_only=local_files_only,
     )
     plan_runs(read_manifest(manifest, require=("sketch", "prompt")), out, settings)  # bad input fails before any output

@@ -66,6 +66,10 @@ class AblationSettings:
     dtype: str = "auto"
     motion_kind: str = "livesketch"
     regularizer_schedule: str = "joint"
+    optimizer: str = "adam"
+    """``adam`` (LiveSketch's) or ``tensorwise-adam``, see :class:`~sketchmotion.optim.OptimConfig`."""
+    fit: str = "content"
+    """How each sketch is placed in the canvas (``content`` or ``viewbox``)."""
     seed: int = 0
     canvas_size: int = 256
     fps: float = 8.0
@@ -123,11 +127,13 @@ def run_config(entry: ManifestEntry, preset: str, settings: AblationSettings):
         canvas_size=settings.canvas_size,
         fps=settings.fps,
         motion_kind=settings.motion_kind,  # type: ignore[arg-type]
+        fit=settings.fit,
     )
     apply_preset(config, preset)
     optim = config.optim
     optim.num_frames, optim.render_size, optim.seed = settings.num_frames, settings.render_size, settings.seed
     optim.regularizer_schedule = settings.regularizer_schedule  # type: ignore[assignment]
+    optim.optimizer = settings.optimizer  # type: ignore[assignment]
     if settings.steps is not None:
         optim.steps = settings.steps
     config.motion.seed = optim.seed  # what the pipeline sets, so saved and expected configs compare equal

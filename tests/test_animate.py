@@ -74,6 +74,20 @@ def test_animate_end_to_end_through_cli(tiny_model, tmp_path):
     assert _cli("inspect", tmp_path).exit_code == 2  # a folder that is not a run
 
 
+def test_animate_optimizer_and_fit_options(tiny_model, tmp_path):
+    run_dir = tmp_path / "run"
+    result = _cli("animate", HORSE, "a galloping horse", "--model", tiny_model, "--steps", 2, "--frames", 4,
+                  "--size", 32, "--device", "cpu", "--run-dir", run_dir, "--optimizer", "tensorwise-adam",
+                  "--fit", "viewbox", "--canvas", 128)
+    assert result.exit_code == 0, result.output
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["optim"]["optimizer"] == "tensorwise-adam" and config["fit"] == "viewbox"
+    anim = Animation.load(run_dir / "animation.npz")
+    assert anim.sketch.mapping.scale == 0.5  # the horse's 256 viewBox on a 128-px canvas
+    state = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    assert all(isinstance(group["step"], int) for group in state["opt_local"]["state"].values())
+
+
 def _small_config(tiny_model: Path, preset: str = "paper", steps: int = 4) -> RunConfig:
     config = apply_preset(RunConfig(sketch=str(HORSE), prompt="a galloping horse", model=str(tiny_model), device="cpu"), preset)
     config.optim.steps, config.optim.num_frames, config.optim.render_size = steps, 4, 32

@@ -310,6 +310,11 @@ def test_ablate_end_to_end_and_resumable(tmp_path, models):
     assert run_state(out / "paper" / "arc", same) == "skip"
     same.optim.steps = 2
     assert run_state(out / "paper" / "arc", same) == "animate"
+    # the optimiser and the fit are part of a run's identity
+    other = run_config(entry, "paper", AblationSettings(steps=1, num_frames=4, render_size=32, model=str(t2v), device="cpu",
+                                                        optimizer="tensorwise-adam", fit="viewbox"))
+    assert other.optim.optimizer == "tensorwise-adam" and other.fit == "viewbox"
+    assert run_state(out / "paper" / "arc", other) == "animate"
     # results.jsonl is itself an eval manifest
     table = _run("eval", "--manifest", str(out / "results.jsonl"), "--clip-model", str(models["clip_dir"]),
                  "--xclip-model", str(models["xclip_dir"]), "--device", "cpu")
