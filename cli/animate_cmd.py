@@ -116,13 +116,20 @@ def animate(
 
     columns = [
         TextColumn("[bold]{task.fields[phase]}"),
-        BarColumn(),
+        BarColumn(bar_width=20),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
         TextColumn("eta"),
         TimeRemainingColumn(),
         TextColumn("{task.fields[terms]}"),
     ]
+    # the counts and times keep their width: the loss terms get what is left of the line, cut with "…"
+    room = max(0, err_console.width - (56 + 2 * len(str(config.optim.steps))))
+
+    def terms_text(terms: dict[str, float]) -> str:
+        text = _terms_text(terms)
+        return text if len(text) <= room else text[: max(0, room - 1)] + "…"
+
     with Progress(*columns, console=err_console, transient=False) as bar:
         # an indeterminate bar while the sketch and the model load; the step bar starts when they are ready
         task = bar.add_task("animate", total=None, terms="", phase="loading")
@@ -131,7 +138,7 @@ def animate(
             bar.reset(task, total=steps, phase="animating", terms="")
 
         def on_step(info) -> None:
-            bar.update(task, completed=info.step, terms=_terms_text(info.terms))
+            bar.update(task, completed=info.step, terms=terms_text(info.terms))
 
         result = run_animate(
             config,
