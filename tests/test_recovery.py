@@ -70,6 +70,32 @@ def test_recovers_known_motion(motion, network, regularised):
     assert error < 1.5, f"{motion}/{network}/{'reg' if regularised else 'plain'}: RMS {error:.3f} px (start {start:.2f})"
 
 
+@pytest.mark.parametrize("network", ["livesketch", "field"])
+@pytest.mark.parametrize("motion", ["translate", "rotate"])
+def test_recovers_rigid_motion_of_a_real_sketch(motion, network):
+    """examples/wine_glass.svg (13 strokes of 4 cubics, 133 points) with LA + ARAP: under 1 px in 60 steps."""
+    from conftest import EXAMPLES
+
+    from sketchmotion import load_sketch
+
+    sketch = load_sketch(EXAMPLES / "wine_glass.svg", canvas_size=SIZE)
+    target = known_motion(sketch, motion, FRAMES)
+    recovered = recover(sketch, target, network, True, steps=60)
+    assert rms_error(recovered, target) < 1.0
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason="known limit, README 'Not recovered': the bowl's 72-px side swinging 28 px through the glass", strict=True)
+def test_wave_of_a_long_stroke_through_a_real_sketch():
+    from conftest import EXAMPLES
+
+    from sketchmotion import load_sketch
+
+    sketch = load_sketch(EXAMPLES / "wine_glass.svg", canvas_size=SIZE)
+    target = known_motion(sketch, "wave", FRAMES)
+    assert rms_error(recover(sketch, target, "field", True, steps=300), target) < 1.5
+
+
 def test_target_loss_is_zero_at_the_target_and_reaches_far():
     sketch = small_sketch()
     target = known_motion(sketch, "translate", FRAMES)
