@@ -242,6 +242,18 @@ def plan_runs(entries: Sequence[ManifestEntry], out_dir: Path, settings: Ablatio
     return runs
 
 
+def _load_prior(config, settings: AblationSettings):
+    """The text-to-video components every run of the ablation shares (same model, device, dtype)."""
+    from .guidance.loader import load_text_to_video, parse_dtype
+    from .pipeline import resolve_device
+
+    device = resolve_device(config.device)
+    return load_text_to_video(
+        config.model, device, parse_dtype(config.dtype, device), config.revision,
+        local_files_only=settings.local_files_only,
+    )
+
+
 def run_ablation(
     manifest: str | os.PathLike,
     out_dir: str | os.PathLike,
@@ -279,6 +291,7 @@ def run_ablation(
     out_dir.mkdir(parents=True, exist_ok=True)
     results_path = out_dir / RESULTS_NAME
     rows: list[dict[str, Any]] = []
+    components = None  # the text-to-video model, loaded once at the first run that needs it
 
     for run in runs:
         config = run.config
@@ -292,7 +305,10 @@ def run_ablation(
         if run.status != "skip":
             outputs = [run.run_dir / PREVIEW_NAME] if settings.preview else []
             try:
-                animate(config, outputs=outputs, run_dir=run.run_dir, resume=run.status == "resume", progress=on_step, log=log)
+                if components is None:
+                    components = _load_prior(config, settings)
+                animate(config, outputs=outputs, run_dir=run.run_dir, resume=run.status == "resume", progress=on_step, log=log,
+                        components=components)
             except Interrupted as exc:
                 raise Interrupted(
                     f"interrupted in {run.preset}/{run.name}; finished runs are kept: run the same ablate command "

@@ -7,6 +7,7 @@ step) and the requested outputs.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from dataclasses import dataclass
@@ -56,8 +57,13 @@ def resolve_device(name: str) -> torch.device:
     return _resolve(name)
 
 
-def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callable[[str], None]):
-    """The guidance of a run: target-video guidance when ``config.target`` is set, else SDS."""
+def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callable[[str], None], components=None):
+    """The guidance of a run: target-video guidance when ``config.target`` is set, else SDS.
+
+    ``components``: already loaded :class:`~sketchmotion.guidance.loader.TextToVideoComponents` to
+    build the SDS guidance from (``ablate`` loads the model once for all its runs); they must be on
+    ``device``. Their text encoder is kept for the next prompt. None: load ``config.model``.
+    """
     if config.target:
         from .guidance.target import TargetVideoGuidance
         from .render import coverage_to_rgb, rasterize
@@ -74,17 +80,23 @@ def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callabl
     from .guidance import SDSGuidance
     from .guidance.loader import parse_dtype
 
-    dtype = parse_dtype(config.dtype, device)
-    guidance = SDSGuidance.from_pretrained(
-        config.model,
-        config.prompt,
-        device=device,
-        dtype=dtype,
-        revision=config.revision,
-        negative_prompt=config.negative_prompt,
-        config=config.guidance,
-        local_files_only=True if config.offline else None,
-    )
+    if components is not None:
+        if components.device != device:
+            raise ConfigError(f"the loaded model is on {components.device}, the run wants {device}")
+        shared = dataclasses.replace(config.guidance, keep_text_encoder=True)  # the run's config is left as saved
+        guidance = SDSGuidance(components, config.prompt, negative_prompt=config.negative_prompt, config=shared)
+    else:
+        dtype = parse_dtype(config.dtype, device)
+        guidance = SDSGuidance.from_pretrained(
+            config.model,
+            config.prompt,
+            device=device,
+            dtype=dtype,
+            revision=config.revision,
+            negative_prompt=config.negative_prompt,
+            config=config.guidance,
+            local_files_only=True if config.offline else None,
+        )
     estimate = estimate_step_seconds(guidance, device, config)
     if estimate is not None and estimate > 60:
         total = estimate * config.optim.steps
@@ -123,12 +135,14 @@ def animate(
     log: Callable[[str], None] = lambda message: None,
     export_size: int = 512,
     on_ready: Callable[[int], None] | None = None,
+    components=None,
 ) -> AnimateResult:
     """Run (or resume) one animation and write its run folder and ``outputs``.
 
     The sketch, the motion network and the guidance (the text-to-video model) are loaded first;
     only then is the run folder created, so a failed load leaves nothing behind. ``on_ready(steps)``
     is called once loading is done, just before the first step (the CLI starts its bar there).
+    ``components``: a text-to-video model already loaded (see :func:`build_guidance`).
     """
     from .losses import ARAPLoss, LengthAreaLoss
     from .motion import build_motion_model
@@ -151,7 +165,7 @@ def animate(
     torch.manual_seed(config.optim.seed)
     config.motion.seed = config.optim.seed
     model = build_motion_model(config.motion_kind, sketch, config.optim.num_frames, config.motion).to(device)
-    guidance = build_guidance(config, sketch, device, log)
+    guidance = build_guidance(config, sketch, device, log, components=components)
 
     regularizers = []
     losses = config.losses

@@ -88,6 +88,19 @@ def test_animate_optimizer_and_fit_options(tiny_model, tmp_path):
     assert all(isinstance(group["step"], int) for group in state["opt_local"]["state"].values())
 
 
+def test_shared_components_give_the_same_run(tiny_model, tmp_path):
+    """animate(..., components=...) (what ablate does) equals a run that loads the model itself."""
+    from sketchmotion.guidance.loader import load_text_to_video
+
+    own = animate(_small_config(tiny_model, steps=2), run_dir=tmp_path / "own")
+    components = load_text_to_video(tiny_model, "cpu")
+    shared = animate(_small_config(tiny_model, steps=2), run_dir=tmp_path / "shared", components=components)
+    again = animate(_small_config(tiny_model, steps=2), run_dir=tmp_path / "again", components=components)
+    assert torch.equal(own.animation.points, shared.animation.points)
+    assert torch.equal(own.animation.points, again.animation.points)  # the text encoder was kept for the next run
+    assert json.loads((tmp_path / "shared" / "config.json").read_text())["guidance"]["keep_text_encoder"] is False
+
+
 def _small_config(tiny_model: Path, preset: str = "paper", steps: int = 4) -> RunConfig:
     config = apply_preset(RunConfig(sketch=str(HORSE), prompt="a galloping horse", model=str(tiny_model), device="cpu"), preset)
     config.optim.steps, config.optim.num_frames, config.optim.render_size = steps, 4, 32

@@ -268,8 +268,13 @@ def test_eval_manifest_aggregates_per_method(tmp_path, models):
     assert data["methods"]["base"]["jitter"]["std"] == 0.0 and data["methods"]["base"]["count"] == 1
 
 
-def test_ablate_end_to_end_and_resumable(tmp_path, models):
+def test_ablate_end_to_end_and_resumable(tmp_path, models, monkeypatch):
     from sketchmotion.ablation import AblationSettings, read_manifest as read, run_config, run_state
+    from sketchmotion.guidance import loader
+
+    loads = []
+    real_load = loader.load_text_to_video
+    monkeypatch.setattr(loader, "load_text_to_video", lambda *a, **k: loads.append(a) or real_load(*a, **k))
 
     t2v = make_tiny_text_to_video(tmp_path / "t2v")
     for name, y in (("arc", 30), ("wave", 50)):
@@ -284,6 +289,7 @@ def test_ablate_end_to_end_and_resumable(tmp_path, models):
     first = _run(*args)
     assert first.exit_code == 0, first.output
     assert "livesketch" in first.stdout and "paper" in first.stdout and "4 animated" in first.stdout
+    assert len(loads) == 1  # one model load for the 4 runs (2 prompts: the text encoder is kept)
     rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
     assert [(row["method"], row["name"], row["status"]) for row in rows] == [
         ("livesketch", "arc", "animated"), ("livesketch", "wave", "animated"), ("paper", "arc", "animated"), ("paper", "wave", "animated")
