@@ -192,6 +192,10 @@ def test_target_errors(tmp_path):
     Animation(sketch, known_motion(sketch, "rotate", 4)).save(tmp_path / "four.npz")
     with pytest.raises(Exception, match="frames"):
         load_target_frames(tmp_path / "four.npz", sketch, FRAMES, SIZE, render=render)
+    other = synthetic_sketch(num_strokes=3)
+    Animation(other, known_motion(other, "rotate", FRAMES)).save(tmp_path / "other.npz")
+    with pytest.raises(Exception, match="another drawing"):
+        load_target_frames(tmp_path / "other.npz", sketch, FRAMES, SIZE, render=render)
     (tmp_path / "x.txt").write_text("hi")
     with pytest.raises(Exception, match="unsupported"):
         load_target_frames(tmp_path / "x.txt", sketch, FRAMES, SIZE)

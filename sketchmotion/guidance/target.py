@@ -229,8 +229,9 @@ def load_target_frames(path: str | Path, sketch, num_frames: int, size: int, ren
         target = Animation.load(path)
         if target.sketch.num_points != sketch.num_points or not torch.equal(target.sketch.segments, sketch.segments):
             raise InputError(
-                f"target animation {path.name} is of another sketch ({target.sketch.num_points} points, "
-                f"the input has {sketch.num_points}); retarget a GIF/MP4 instead"
+                f"target animation {path.name} is of another drawing ({target.sketch.num_points} points, the input "
+                f"has {sketch.num_points}); the target loss compares images, so it would pull the input toward that "
+                f"drawing's shape: give an animation of the same drawing (or a GIF/MP4 of it)"
             )
         if target.num_frames != num_frames:
             raise InputError(f"target has {target.num_frames} frames; pass --frames {target.num_frames}")
