@@ -74,12 +74,18 @@ def _inspect_run(run_dir: Path, as_json: bool, pictures: bool) -> None:
 
         written = [str(p) for p in write_run_pictures(run_dir)]
     metrics = motion_metrics(animation)
+    target_rms = None
+    if config.target:
+        from sketchmotion.evaluation.recovery import target_error
+
+        target_rms = target_error(animation, config.target)
     last = {k: v for k, v in (history[-1] if history else {}).items() if k != "step"}
     facts = {
         "run_dir": str(run_dir),
         "sketch": config.sketch,
         "prompt": config.prompt,
         "target": config.target,
+        "target_rms_px": target_rms,
         "preset": config.preset,
         "motion": config.motion_kind,
         "schedule": config.optim.regularizer_schedule,
@@ -103,6 +109,8 @@ def _inspect_run(run_dir: Path, as_json: bool, pictures: bool) -> None:
             table.add_row(key, escape(str(facts[key])))
     table.add_row("steps", f"{facts['steps_done']} / {facts['steps']}")
     table.add_row("frames", f"{animation.num_frames} at {animation.fps:g} fps")
+    if target_rms is not None:
+        table.add_row("target RMS", f"{target_rms:.4g} px (control points vs the target animation)")
     if last:
         table.add_row("last step", escape("  ".join(f"{k} {v:.4g}" for k, v in last.items())))
     for key, value in facts["motion_metrics"].items():

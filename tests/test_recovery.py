@@ -185,6 +185,9 @@ def test_animate_cli_target_with_the_defaults(tmp_path):
     assert rms_error(anim.points, target_points) < 0.25 * start
     config = json.loads((tmp_path / "run" / "config.json").read_text())
     assert config["motion_kind"] == "livesketch" and config["optim"]["optimizer"] == "tensorwise-adam"
+    shown = CliRunner().invoke(app, ["inspect", str(tmp_path / "run"), "--json"])
+    assert shown.exit_code == 0, shown.output
+    assert json.loads(shown.stdout)["target_rms_px"] == pytest.approx(rms_error(anim.points, target_points), rel=1e-5)
 
 
 def test_target_errors(tmp_path):

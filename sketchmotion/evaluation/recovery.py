@@ -83,3 +83,32 @@ def jittered(points: torch.Tensor, sigma: float, seed: int = 0) -> torch.Tensor:
 def rms_error(points: torch.Tensor, target: torch.Tensor) -> float:
     """Root-mean-square distance (px) between two ``(F, P, 2)`` point sets."""
     return float((points - target).pow(2).sum(-1).mean().sqrt())
+
+
+def target_error(animation, target_path) -> float | None:
+    """RMS (canvas px of ``animation``) between a run's animation and its target animation ``.npz``.
+
+    ``None`` when the target is not an animation of the same drawing with the same frame count (a
+    GIF/MP4 target has no control points to compare with) or is missing.
+    """
+    from pathlib import Path
+
+    from ..animation import Animation
+    from ..errors import SketchMotionError
+
+    path = Path(target_path)
+    if path.suffix.lower() != ".npz" or not path.is_file():
+        return None
+    try:
+        target = Animation.load(path)
+    except SketchMotionError:
+        return None
+    same = (
+        target.sketch.num_points == animation.sketch.num_points
+        and torch.equal(target.sketch.segments, animation.sketch.segments)
+        and target.num_frames == animation.num_frames
+    )
+    if not same:
+        return None
+    scale = animation.sketch.canvas_size / target.sketch.canvas_size
+    return rms_error(animation.points, target.points * scale)
