@@ -9,7 +9,7 @@ import typer
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from .choices import Fit, MotionKind, Optimizer, Schedule
+from .choices import FIT_HELP, Fit, MotionKind, Optimizer, Schedule
 from .common import console, err_console, fail, guarded
 from .eval_cmd import _CLIP_HELP, _OFFLINE_HELP, _XCLIP_HELP, Device, methods_table, print_skipped
 
@@ -35,7 +35,7 @@ def ablate(
     motion: Annotated[MotionKind, typer.Option(help="Motion network of every run: livesketch or field.")] = MotionKind.livesketch,
     schedule: Annotated[Schedule, typer.Option(help="How LA and ARAP enter: joint (same backward) or paper (refinement MLP).")] = Schedule.joint,
     optimizer: Annotated[Optimizer, typer.Option(help="Optimiser of every run: adam (LiveSketch's) or tensorwise-adam (one second moment per tensor).")] = Optimizer.adam,
-    fit: Annotated[Fit, typer.Option(help="How each sketch is placed in the canvas: content fits its tight bounds (5% margin); viewbox keeps the document's own frame.")] = Fit.content,
+    fit: Annotated[Fit, typer.Option(help=FIT_HELP)] = Fit.content,
     seed: Annotated[int, typer.Option(help="Seed of every run.")] = 0,
     offline: Annotated[bool, typer.Option("--offline", help=_OFFLINE_HELP)] = False,
 ) -> None:

@@ -8,7 +8,7 @@ from typing import Annotated, List, Optional
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from .choices import Device, DType, Fit, MotionKind, Optimizer, Passes, Preset, Schedule
+from .choices import Device, DType, FIT_HELP, Fit, MotionKind, Optimizer, Passes, Preset, Schedule
 from .common import console, err_console, fail, guarded
 
 
@@ -50,7 +50,7 @@ def animate(
     t_max: Annotated[int, typer.Option(help="Timesteps are sampled in [t-min, t-max).", min=1, max=1000)] = 950,
     negative_prompt: Annotated[str, typer.Option(help="Prompt for the unconditional branch of classifier-free guidance.")] = "",
     canvas: Annotated[int, typer.Option(help="Canvas size in px the sketch is fitted into.", min=16, max=4096)] = 256,
-    fit: Annotated[Fit, typer.Option(help="How the drawing is placed in the canvas: content fits its tight bounds (5% margin); viewbox keeps the document's own frame (its viewBox), so stroke widths and framing keep their proportions.")] = Fit.content,
+    fit: Annotated[Fit, typer.Option(help=FIT_HELP)] = Fit.content,
     max_segment_length: Annotated[Optional[float], typer.Option(help="Subdivide segments longer than this (canvas px) for more control points.", min=1)] = None,
     checkpoint_every: Annotated[int, typer.Option(help="Write a checkpoint every N steps.", min=1)] = 50,
     export_size: Annotated[int, typer.Option(help="Width in px of exported raster outputs.", min=16, max=4096)] = 512,

@@ -42,6 +42,12 @@ class DType(str, Enum):
     bfloat16 = "bfloat16"
 
 
+FIT_HELP = (
+    "How the drawing is placed in the canvas: content fits its tight bounds (5% margin); viewbox keeps the "
+    "document's own frame (its viewBox), so stroke widths and framing keep their proportions."
+)
+
+
 class Fit(str, Enum):
     content = "content"
     viewbox = "viewbox"

@@ -12,7 +12,7 @@ from rich.table import Table
 
 from sketchmotion.errors import InputError
 
-from .choices import Fit
+from .choices import FIT_HELP, Fit
 from .common import console, err_console, guarded
 
 MAX_STROKE_ROWS = 40
@@ -34,7 +34,7 @@ def inspect(
     canvas: Annotated[
         int, typer.Option("--canvas", min=8, max=16384, help="Side of the square canvas the sketch is fitted into, px.")
     ] = 256,
-    fit: Annotated[Fit, typer.Option("--fit", help="How the drawing is placed in the canvas: content fits its tight bounds (5% margin); viewbox keeps the document's own frame (its viewBox), so stroke widths and framing keep their proportions.")] = Fit.content,
+    fit: Annotated[Fit, typer.Option("--fit", help=FIT_HELP)] = Fit.content,
     max_segment_length: Annotated[
         Optional[float],
         typer.Option("--max-segment-length", min=0.01, help="Split cubic segments longer than this (canvas px) to add control points."),

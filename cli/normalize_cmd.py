@@ -10,7 +10,7 @@ from rich.markup import escape
 
 from sketchmotion.errors import InputError
 
-from .choices import Fit
+from .choices import FIT_HELP, Fit
 from .common import console, err_console, guarded
 
 
@@ -32,7 +32,7 @@ def normalize(
             help="Write the drawing fitted into an N x N px canvas instead of keeping the input's viewBox and coordinates.",
         ),
     ] = None,
-    fit: Annotated[Fit, typer.Option("--fit", help="With --canvas: how the drawing is placed in the canvas: content fits its tight bounds (5% margin); viewbox keeps the document's own frame (its viewBox), so stroke widths and framing keep their proportions.")] = Fit.content,
+    fit: Annotated[Fit, typer.Option("--fit", help=f"With --canvas. {FIT_HELP}")] = Fit.content,
     max_segment_length: Annotated[
         Optional[float],
         typer.Option(

@@ -17,7 +17,6 @@ Never a silent zero.
 from __future__ import annotations
 
 import dataclasses
-import importlib.metadata
 import json
 import math
 import os
@@ -254,13 +253,7 @@ class EvalModels:
 
 def evaluation_versions() -> dict[str, str | None]:
     """Versions of everything a score depends on: the model libraries, the renderer, PIL and sketchmotion."""
-    versions = dict(library_versions())
-    for name in ("sketchmotion", "resvg-py", "pillow", "imageio", "numpy"):
-        try:
-            versions[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:
-            versions[name] = None
-    return versions
+    return {**library_versions(), **library_versions(("sketchmotion", "resvg-py", "pillow", "imageio", "numpy"))}
 
 
 # ----------------------------------------------------------------------------------------------

@@ -103,12 +103,7 @@ def target_error(animation, target_path) -> float | None:
         target = Animation.load(path)
     except SketchMotionError:
         return None
-    same = (
-        target.sketch.num_points == animation.sketch.num_points
-        and torch.equal(target.sketch.segments, animation.sketch.segments)
-        and target.num_frames == animation.num_frames
-    )
-    if not same:
+    if not target.sketch.same_topology(animation.sketch) or target.num_frames != animation.num_frames:
         return None
     scale = animation.sketch.canvas_size / target.sketch.canvas_size
     return rms_error(animation.points, target.points * scale)

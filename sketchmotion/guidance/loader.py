@@ -284,10 +284,11 @@ def hub_cache_dir() -> Path:
     return Path(os.path.expandvars(home)).expanduser() / "hub"
 
 
-def library_versions() -> dict[str, str | None]:
-    """Installed versions of the libraries whose behaviour the scores and gradients depend on."""
+def library_versions(names: Sequence[str] = ("torch", "diffusers", "transformers", "huggingface_hub", "kornia")) -> dict[str, str | None]:
+    """Installed versions (None when missing) of ``names``; by default the libraries whose behaviour
+    the scores and gradients depend on."""
     versions: dict[str, str | None] = {}
-    for name in ("torch", "diffusers", "transformers", "huggingface_hub", "kornia"):
+    for name in names:
         try:
             versions[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:

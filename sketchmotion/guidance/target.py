@@ -7,8 +7,8 @@ gradient toward its target even when it is displaced far beyond the one-pixel an
 The pyramid is evaluated in the frequency domain. Blurring is linear, so every level's distance is
 ``‖G_σ * (x − y)‖²``, and by Parseval's theorem the weighted sum over all levels is ONE spectrum of
 the difference image weighted by ``Σ_l w_l |Ĝ_σl(k)|² / n_l``: a single FFT of the (zero-padded)
-frames replaces six convolutions whose largest kernel is 97 px wide (forward and backward: about
-3 ms instead of 158 ms for 8 frames at 128 px). The padding (4 σ_max on each side) makes the
+frames replaces six convolutions whose largest kernel is 97 px wide (forward and backward, 8 frames
+at 128 px: 4.3 ms instead of 106 ms, ``bench/target.py``). The padding (4 σ_max on each side) makes the
 convolution linear, not circular: ink blurred across the frame border is counted, not wrapped.
 
 The guidance receives frames as tensors and never imports the rasterizer: the caller renders an
@@ -114,6 +114,14 @@ def _power(spectrum: torch.Tensor) -> torch.Tensor:
     return torch.view_as_real(spectrum).square().sum(-1)
 
 
+def _prepare_target(target_ink: torch.Tensor, config: TargetConfig) -> tuple[PyramidSpectrum, torch.Tensor, torch.Tensor]:
+    """``(spectrum, target spectrum, spectral weight · scale)`` of a target ink video ``(F, 1, H, W)``."""
+    spectrum = PyramidSpectrum(target_ink.shape[-2], target_ink.shape[-1], config).to(target_ink.device)
+    target = spectrum.transform(target_ink.detach())
+    norms = (spectrum.level_energy(target) / target_ink[:, 0].numel()).clamp_min(1e-8)
+    return spectrum, target, spectrum.weights(norms) * config.scale
+
+
 def pyramid_loss(ink: torch.Tensor, target_ink: torch.Tensor, config: TargetConfig | None = None) -> torch.Tensor:
     """Blurred-pyramid distance of two ink videos (see :class:`TargetConfig`).
 
@@ -124,12 +132,8 @@ def pyramid_loss(ink: torch.Tensor, target_ink: torch.Tensor, config: TargetConf
     Returns:
         A scalar, differentiable w.r.t. ``ink``.
     """
-    config = config or TargetConfig()
-    spectrum = PyramidSpectrum(ink.shape[-2], ink.shape[-1], config).to(ink.device)
-    target = spectrum.transform(target_ink.detach())
-    norms = (spectrum.level_energy(target) / target_ink[:, 0].numel()).clamp_min(1e-8)
-    weight = spectrum.weights(norms)
-    return config.scale * (weight * _power(spectrum.transform(ink) - target)).sum()
+    spectrum, target, weight = _prepare_target(target_ink, config or TargetConfig())
+    return (weight * _power(spectrum.transform(ink) - target)).sum()
 
 
 class TargetVideoGuidance:
@@ -150,10 +154,7 @@ class TargetVideoGuidance:
 
     def _prepare(self) -> None:
         target_ink = 1.0 - self.target.mean(dim=1, keepdim=True)
-        self._spectrum = PyramidSpectrum(target_ink.shape[-2], target_ink.shape[-1], self.config).to(target_ink.device)
-        self._target_spectrum = self._spectrum.transform(target_ink)
-        norms = (self._spectrum.level_energy(self._target_spectrum) / target_ink[:, 0].numel()).clamp_min(1e-8)
-        self._weight = self._spectrum.weights(norms) * self.config.scale
+        self._spectrum, self._target_spectrum, self._weight = _prepare_target(target_ink, self.config)
 
     @property
     def num_frames(self) -> int:
@@ -202,6 +203,7 @@ def target_frame_count(path: str | Path) -> int:
         import imageio.v3 as iio
 
         try:
+            # decoded, not read from metadata: the ffmpeg plugin reports an unknown MP4 length as inf
             return int(np.asarray(iio.imread(path, index=None)).shape[0])
         except Exception as exc:
             raise InputError(f"cannot read target video {path}: {exc}") from None
@@ -227,7 +229,7 @@ def load_target_frames(path: str | Path, sketch, num_frames: int, size: int, ren
         from ..animation import Animation
 
         target = Animation.load(path)
-        if target.sketch.num_points != sketch.num_points or not torch.equal(target.sketch.segments, sketch.segments):
+        if not target.sketch.same_topology(sketch):
             raise InputError(
                 f"target animation {path.name} is of another drawing ({target.sketch.num_points} points, the input "
                 f"has {sketch.num_points}); the target loss compares images, so it would pull the input toward that "

@@ -726,8 +726,7 @@ class _DocumentReader:
             vx, vy, vw, vh = view_box
             frame = (vx, vy, vx + vw, vy + vh)
             mapping = fit_mapping(frame, canvas_size, 0.0, view_box, width_attr, height_attr)
-            outside = bounds[0] < frame[0] - 1e-9 or bounds[1] < frame[1] - 1e-9 or bounds[2] > frame[2] + 1e-9 or bounds[3] > frame[3] + 1e-9
-            if outside:
+            if min(bounds[0] - frame[0], bounds[1] - frame[1], frame[2] - bounds[2], frame[3] - bounds[3]) < -1e-9:
                 self.note("part of the drawing lies outside its viewBox and is off the canvas (use --fit content to fit the drawing)")
         else:
             mapping = fit_mapping(bounds, canvas_size, margin, view_box, width_attr, height_attr)

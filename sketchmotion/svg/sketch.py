@@ -232,6 +232,10 @@ class Sketch:
         """``(2,)`` mean of the control points, canvas px."""
         return self.points.mean(dim=0)
 
+    def same_topology(self, other: "Sketch") -> bool:
+        """Whether ``other`` has the same control points and segments (an animation of one can drive the other)."""
+        return self.num_points == other.num_points and torch.equal(self.segments, other.segments)
+
     def with_points(self, points: torch.Tensor) -> "Sketch":
         """A copy with other ``(P, 2)`` canvas-px points and the same topology and styles."""
         points = torch.as_tensor(points, dtype=torch.float32)
