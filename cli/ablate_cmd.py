@@ -9,10 +9,16 @@ import typer
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from .choices import FIT_HELP, Fit, MotionKind, Optimizer, Schedule
+from sketchmotion.ablation import DEFAULT_PRESETS
+from sketchmotion.runs import RunStatus
+
+from .choices import FIT_HELP, PRESET_NAMES, Fit, MotionKind, Optimizer, Schedule
 from .common import console, err_console, fail, guarded
 from .eval_cmd import _CLIP_HELP, _OFFLINE_HELP, _XCLIP_HELP, Device, methods_table, print_skipped
 
+
+_DOING = {RunStatus.ANIMATED: "animating", RunStatus.RESUMED: "resuming", RunStatus.SKIPPED: "finished earlier"}
+"""What the bar says while a run of each status goes on."""
 
 _MANIFEST_HELP = (
     'Sketches and prompts: JSON Lines {"sketch": "in.svg", "prompt": "…", "name": optional run name} '
@@ -24,7 +30,7 @@ _MANIFEST_HELP = (
 def ablate(
     manifest: Annotated[Path, typer.Argument(metavar="MANIFEST", help=_MANIFEST_HELP, dir_okay=False, show_default=False)],
     out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Output folder: DIR/<preset>/<sketch name>/ run folders and DIR/results.jsonl.", file_okay=False, show_default=False)],
-    presets: Annotated[str, typer.Option(help="Comma-separated presets, one table row each (paper, livesketch, no-la, no-arap, fast).")] = "livesketch,no-la,no-arap,paper",
+    presets: Annotated[str, typer.Option(help=f"Comma-separated presets, one table row each ({PRESET_NAMES}).")] = ",".join(DEFAULT_PRESETS),
     steps: Annotated[Optional[int], typer.Option(help="Optimisation steps of every run (preset default: 1000).", min=0, show_default=False)] = None,
     frames: Annotated[int, typer.Option(help="Number of frames.", min=2, max=128)] = 24,
     size: Annotated[int, typer.Option(help="Render size in px of the frames given to the guidance.", min=8, max=2048)] = 256,
@@ -45,7 +51,8 @@ def ablate(
     DIR/results.jsonl is an eval manifest (sketchmotion eval --manifest DIR/results.jsonl).
     """
     from sketchmotion.ablation import AblationSettings, plan_runs, run_ablation
-    from sketchmotion.evaluation.evaluate import EvalModels, read_manifest
+    from sketchmotion.evaluation.evaluate import EvalModels
+    from sketchmotion.evaluation.records import read_manifest
 
     if not manifest.is_file():
         raise fail(f"manifest not found: {manifest}")
@@ -67,13 +74,13 @@ def ablate(
 
         def on_run(run) -> None:
             label = f"{run.preset}/{run.name}"
-            if run.status in ("animate", "resume", "skip"):
+            if not run.finished:
                 bar.update(overall, total=run.total, completed=run.index, note=escape(label))
-                word = {"animate": "animating", "resume": "resuming", "skip": "finished earlier"}[run.status]
-                bar.reset(current, total=run.steps, completed=run.steps if run.status == "skip" else 0,
-                          description=f"{word} {escape(label)}", note="", visible=True)
+                skipped = run.status is RunStatus.SKIPPED
+                bar.reset(current, total=run.steps, completed=run.steps if skipped else 0,
+                          description=f"{_DOING[run.status]} {escape(label)}", note="", visible=True)
             else:
-                bar.update(overall, completed=run.index + 1, note=escape(label) + (" [red]failed[/]" if run.status == "failed" else ""))
+                bar.update(overall, completed=run.index + 1, note=escape(label) + (" [red]failed[/]" if run.error else ""))
 
         def on_step(info) -> None:
             bar.update(current, completed=info.step, total=info.total)
@@ -83,15 +90,15 @@ def ablate(
             log=lambda message: err_console.print(f"[yellow]{escape(message)}[/]", highlight=False),
         )
         bar.update(current, visible=False)
-    counts = {status: sum(row["status"] == status for row in result.rows) for status in ("animated", "resumed", "skipped")}
+    counts = {status: sum(row.status is status for row in result.rows) for status in RunStatus}
     console.print(methods_table(result.methods, f"{len(result.rows)} runs in {escape(str(out))} (mean ± std per preset)"))
-    print_skipped(result.rows)
-    failed = [row for row in result.rows if row.get("error")]
-    for row in failed:
-        console.print(f"[red]{escape(row['method'])}/{escape(row['name'])} failed: {escape(row['error'])}[/]", highlight=False)
+    print_skipped([row.evaluation for row in result.rows if row.evaluation is not None])
+    for row in result.rows:
+        if row.error:
+            console.print(f"[red]{escape(row.preset)}/{escape(row.name)} failed: {escape(row.error)}[/]", highlight=False)
     console.print(
-        f"{counts['animated']} animated, {counts['resumed']} resumed, {counts['skipped']} finished earlier; "
-        f"wrote {escape(str(result.results_path))}",
+        f"{counts[RunStatus.ANIMATED]} animated, {counts[RunStatus.RESUMED]} resumed, "
+        f"{counts[RunStatus.SKIPPED]} finished earlier; wrote {escape(str(result.results_path))}",
         highlight=False,
     )
 

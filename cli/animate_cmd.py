@@ -8,7 +8,7 @@ from typing import Annotated, List, Optional
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from .choices import Device, DType, FIT_HELP, Fit, MotionKind, Optimizer, Passes, Preset, Schedule
+from .choices import PRESET_HELP, Device, DType, FIT_HELP, Fit, MotionKind, Optimizer, Passes, Preset, Schedule
 from .common import console, err_console, fail, guarded
 
 
@@ -17,16 +17,35 @@ def _terms_text(terms: dict[str, float]) -> str:
     return "  ".join(f"{k} {terms[k]:.3g}" for k in keep)
 
 
+_SETTINGS_OF_OPTION = {
+    "steps": ("optim.steps",), "frames": ("optim.num_frames",), "size": ("optim.render_size",), "fps": ("fps",),
+    "seed": ("optim.seed",), "motion": ("motion_kind",), "schedule": ("optim.regularizer_schedule",),
+    "passes": ("optim.passes",), "lambda_length": ("losses.lambda_length",), "lambda_area": ("losses.lambda_area",),
+    "lambda_arap": ("losses.lambda_arap",), "guidance_scale": ("optim.guidance_scale_local", "guidance.guidance_scale"),
+    "guidance_scale_global": ("optim.guidance_scale_global",), "lr_local": ("optim.lr_local",),
+    "lr_global": ("optim.lr_global",), "optimizer": ("optim.optimizer",), "t_min": ("guidance.t_min",),
+    "t_max": ("guidance.t_max",), "canvas": ("canvas_size",), "fit": ("fit",),
+    "checkpoint_every": ("optim.checkpoint_every",),
+}
+"""The run settings each option sets: what a model folder's own defaults must not override when given."""
+
+
+def _given(ctx: typer.Context, name: str) -> bool:
+    source = ctx.get_parameter_source(name)
+    return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")
+
+
 def animate(
+    ctx: typer.Context,
     sketch: Annotated[Optional[Path], typer.Argument(help="Input SVG sketch.", dir_okay=False, show_default=False)] = None,
     prompt: Annotated[Optional[str], typer.Argument(help="Text prompt describing the motion (optional with --target).", show_default=False)] = None,
     output: Annotated[Optional[List[str]], typer.Option("--output", "-o", help="Output file(s): .gif .mp4 .svg .png (filmstrip) .html .lottie.json or a folder/ of frames; repeatable.")] = None,
-    preset: Annotated[Preset, typer.Option(help="Named settings: paper (full method), livesketch (no LA/ARAP), no-la, no-arap, fast.")] = Preset.paper,
+    preset: Annotated[Preset, typer.Option(help=PRESET_HELP)] = Preset.paper,
     steps: Annotated[Optional[int], typer.Option(help="Optimisation steps (preset default: 1000; fast: 200).", min=0)] = None,
     frames: Annotated[Optional[int], typer.Option(help="Number of frames (default 24; with --target, the target's).", min=2, max=128, show_default=False)] = None,
     size: Annotated[int, typer.Option(help="Render size in px of the frames given to the guidance.", min=8, max=2048)] = 256,
     fps: Annotated[float, typer.Option(help="Playback frames per second of the outputs.", min=0.1)] = 8.0,
-    model: Annotated[str, typer.Option(help="Text-to-video model: hub id or local folder.")] = "ali-vilab/text-to-video-ms-1.7b",
+    model: Annotated[str, typer.Option(help="Text-to-video model: hub id or local folder; 'toy' = the small prior shipped in the package (knows 8 whole-drawing motions; runs on a CPU in under a minute).")] = "ali-vilab/text-to-video-ms-1.7b",
     revision: Annotated[Optional[str], typer.Option(help="Hub revision (branch, tag or commit) of --model.")] = None,
     offline: Annotated[bool, typer.Option("--offline", help="Never contact the Hugging Face hub: use --model PATH or the local cache only (like HF_HUB_OFFLINE=1).")] = False,
     device: Annotated[Device, typer.Option(help="Where to run: auto picks cuda, then mps, then cpu.")] = Device.auto,
@@ -56,13 +75,11 @@ def animate(
     export_size: Annotated[int, typer.Option(help="Width in px of exported raster outputs.", min=16, max=4096)] = 512,
 ) -> None:
     """Animate SKETCH following PROMPT and write the outputs (and a resumable run folder)."""
-    from sketchmotion.optim import RunConfig, apply_preset, apply_target_defaults
+    from sketchmotion.optim import RunConfig
     from sketchmotion.pipeline import animate as run_animate, load_run_config
 
     if resume is not None:
-        config = load_run_config(resume)
-        if steps is not None:
-            config.optim.steps = steps
+        config = load_run_config(resume).with_overrides({"optim.steps": steps})
         run_folder = resume
     else:
         if sketch is None:
@@ -73,45 +90,35 @@ def animate(
             raise fail("missing PROMPT (or --target TARGET for target-video guidance)")
         if target is not None and not target.is_file():
             raise fail(f"target not found: {target}")
-        config = RunConfig(sketch=str(sketch), prompt=prompt or "", negative_prompt=negative_prompt,
-                           target=str(target) if target else None, model=model, revision=revision, offline=offline,
-                           device=device.value, dtype=dtype.value, canvas_size=canvas, fit=fit.value,
-                           max_segment_length=max_segment_length, fps=fps, motion_kind=motion.value)
-        apply_preset(config, preset.value)
-        if target is not None:
-            apply_target_defaults(config)
-        if frames is None:
-            if target is not None:
-                from sketchmotion.guidance.target import target_frame_count
-
-                frames = target_frame_count(target)
-            else:
-                frames = 24
-        o = config.optim
-        o.num_frames, o.render_size, o.seed, o.checkpoint_every = frames, size, seed, checkpoint_every
-        o.regularizer_schedule = schedule.value
-        if passes is not None:
-            o.passes = passes.value
-        o.guidance_scale_local, o.guidance_scale_global = guidance_scale, guidance_scale_global
-        if lr_local is not None:
-            o.lr_local = lr_local
-        if optimizer is not None:
-            o.optimizer = optimizer.value
-        if lr_global is not None:
-            o.lr_global = lr_global
-        if steps is not None:
-            o.steps = steps
-        g = config.guidance
-        g.guidance_scale, g.t_min, g.t_max = guidance_scale, t_min, t_max
         if t_min >= t_max:
             raise fail("--t-min must be below --t-max")
-        losses = config.losses
-        if lambda_length is not None:
-            losses.lambda_length = lambda_length
-        if lambda_area is not None:
-            losses.lambda_area = lambda_area
-        if lambda_arap is not None:
-            losses.lambda_arap = lambda_arap
+        if frames is None and target is not None:
+            from sketchmotion.guidance.target import target_frame_count
+
+            frames = target_frame_count(target)
+        # None keeps the default: the preset's, then --target's (see RunConfig.with_overrides)
+        config = RunConfig().with_overrides({
+            "sketch": str(sketch), "prompt": prompt or "", "negative_prompt": negative_prompt,
+            "target": str(target) if target else None, "model": model, "revision": revision, "offline": offline,
+            "device": device.value, "dtype": dtype.value, "canvas_size": canvas, "fit": fit.value,
+            "max_segment_length": max_segment_length, "fps": fps, "motion_kind": motion.value, "preset": preset.value,
+            "optim.steps": steps, "optim.num_frames": frames, "optim.render_size": size, "optim.seed": seed,
+            "optim.checkpoint_every": checkpoint_every, "optim.regularizer_schedule": schedule.value,
+            "optim.passes": passes.value if passes is not None else None,
+            "optim.optimizer": optimizer.value if optimizer is not None else None,
+            "optim.lr_local": lr_local, "optim.lr_global": lr_global,
+            "optim.guidance_scale_local": guidance_scale, "optim.guidance_scale_global": guidance_scale_global,
+            "guidance.guidance_scale": guidance_scale, "guidance.t_min": t_min, "guidance.t_max": t_max,
+            "losses.lambda_length": lambda_length, "losses.lambda_area": lambda_area, "losses.lambda_arap": lambda_arap,
+        })
+        # a model folder that records its own settings (--model toy) fills what the user left unset
+        from sketchmotion.optim.model_defaults import apply_model_defaults, describe_applied
+
+        given = [key for option, keys in _SETTINGS_OF_OPTION.items() if _given(ctx, option) for key in keys]
+        if target is None:
+            config, applied = apply_model_defaults(config, given=given, preset_chosen=_given(ctx, "preset"))
+            if applied:
+                err_console.print(f"[cyan]{describe_applied(model, applied)}[/]", highlight=False)
         run_folder = run_dir
 
     columns = [

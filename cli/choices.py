@@ -1,31 +1,34 @@
-"""Choices shared by the CLI commands (Typer shows them as enumerations in --help)."""
+"""Choices shared by the CLI commands (Typer shows them as enumerations in --help).
+
+The values come from the library's own lists, so a new preset, network or optimiser shows up here
+without an edit: :data:`~sketchmotion.optim.PRESETS`, :data:`~sketchmotion.motion.MOTION_KINDS`,
+the optimiser settings' lists and :data:`~sketchmotion.svg.reader.FITS`. A member's name is its
+value with ``-`` as ``_`` (``Preset.no_la`` is ``"no-la"``).
+"""
 
 from __future__ import annotations
 
 from enum import Enum
+from typing import Iterable
+
+from sketchmotion.motion import MOTION_KINDS
+from sketchmotion.optim import OPTIMIZERS, PASSES, PRESETS, REGULARIZER_SCHEDULES
+from sketchmotion.svg.reader import FITS
 
 
-class Preset(str, Enum):
-    paper = "paper"
-    livesketch = "livesketch"
-    no_la = "no-la"
-    no_arap = "no-arap"
-    fast = "fast"
+def _choices(name: str, values: Iterable[str]) -> type[Enum]:
+    return Enum(name, {value.replace("-", "_"): value for value in values}, type=str, module=__name__)  # type: ignore[return-value]
 
 
-class MotionKind(str, Enum):
-    livesketch = "livesketch"
-    field = "field"
+Preset = _choices("Preset", PRESETS)
+MotionKind = _choices("MotionKind", MOTION_KINDS)
+Schedule = _choices("Schedule", REGULARIZER_SCHEDULES)
+Passes = _choices("Passes", PASSES)
+Optimizer = _choices("Optimizer", OPTIMIZERS)
+Fit = _choices("Fit", FITS)
 
-
-class Schedule(str, Enum):
-    joint = "joint"
-    paper = "paper"
-
-
-class Passes(str, Enum):
-    two = "two"
-    single = "single"
+PRESET_HELP = "Named settings: " + "; ".join(f"{name}: {preset.description}" for name, preset in PRESETS.items()) + "."
+PRESET_NAMES = ", ".join(PRESETS)
 
 
 class Device(str, Enum):
@@ -46,13 +49,3 @@ FIT_HELP = (
     "How the drawing is placed in the canvas: content fits its tight bounds (5% margin); viewbox keeps the "
     "document's own frame (its viewBox), so stroke widths and framing keep their proportions."
 )
-
-
-class Fit(str, Enum):
-    content = "content"
-    viewbox = "viewbox"
-
-
-class Optimizer(str, Enum):
-    adam = "adam"
-    tensorwise_adam = "tensorwise-adam"

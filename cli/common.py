@@ -10,14 +10,14 @@ from typing import Callable, TypeVar
 import typer
 from rich.console import Console
 
-from sketchmotion.errors import InputError, SketchMotionError
+from sketchmotion.errors import InputError, Interrupted, SketchMotionError
 
 console = Console()
 err_console = Console(stderr=True)
 
 F = TypeVar("F", bound=Callable)
 
-EXIT_OK, EXIT_INTERNAL, EXIT_INPUT = 0, 1, 2
+EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def fail(message: str, code: int = EXIT_INPUT) -> "typer.Exit":
@@ -27,7 +27,7 @@ def fail(message: str, code: int = EXIT_INPUT) -> "typer.Exit":
 
 
 def guarded(func: F) -> F:
-    """Run a command body, turning library errors into one red line and exit code 2 (input) or 1."""
+    """Run a command body, turning library errors into one red line and exit code 2 (input), 130 (Ctrl-C) or 1."""
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
@@ -37,12 +37,14 @@ def guarded(func: F) -> F:
                 return func(*args, **kwargs)
         except typer.Exit:
             raise
+        except Interrupted as exc:  # the loop saved a checkpoint: the message says how to go on
+            raise fail(_escape(str(exc)), EXIT_INTERRUPTED) from None
         except InputError as exc:
             raise fail(_escape(str(exc)), EXIT_INPUT) from None
         except SketchMotionError as exc:
             raise fail(_escape(str(exc)), EXIT_INTERNAL) from None
         except KeyboardInterrupt:
-            raise fail("interrupted", 130) from None
+            raise fail("interrupted", EXIT_INTERRUPTED) from None
         except MemoryError:
             raise fail("out of memory", EXIT_INTERNAL) from None
         except Exception as exc:  # an internal error: still one line, exit 1

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any, Mapping, Optional, Sequence
+from typing import TYPE_CHECKING, Annotated, Any, Mapping, Optional, Sequence
 
 import typer
 from rich.markup import escape
@@ -11,6 +11,9 @@ from rich.table import Table
 
 from .choices import Device
 from .common import console, err_console, fail, guarded
+
+if TYPE_CHECKING:
+    from sketchmotion.evaluation.records import Evaluation
 
 
 _CLIP_HELP = "CLIP model of sketch-to-video consistency: hub id or local folder."
@@ -39,20 +42,19 @@ def format_mean_std(metric: str, cell: Mapping[str, Any]) -> str:
     return f"{mean} ± {cell['std']:.{decimals}f}"
 
 
-def result_table(row: Mapping[str, Any]) -> Table:
+def result_table(evaluation: "Evaluation") -> Table:
     """The Rich table of one evaluation: metric, value, and the model or the reason it was skipped."""
-    from sketchmotion.evaluation.evaluate import ALIGNMENT, CONSISTENCY, METRIC_LABELS, MOTION, TABLE_METRICS, flat_metrics
+    from sketchmotion.evaluation.evaluate import ALIGNMENT, CONSISTENCY, METRIC_LABELS, MOTION, TABLE_METRICS
 
-    table = Table(title=f"Evaluation of {escape(str(row['result']))}", title_justify="left")
+    table = Table(title=f"Evaluation of {escape(str(evaluation.result))}", title_justify="left")
     table.add_column("Metric")
     table.add_column("Value", justify="right")
     table.add_column("Notes", overflow="fold")
-    values = flat_metrics(row)
-    skipped = row.get("skipped") or {}
-    models = row.get("models") or {}
+    values = evaluation.metrics()
+    skipped = evaluation.skipped
     notes = {
-        CONSISTENCY: f"CLIP {models.get('clip', {}).get('model', '')}, {row['frames']['count']} frames vs the input sketch",
-        ALIGNMENT: f"X-CLIP {models.get('xclip', {}).get('model', '')}, frames {row['frames']['xclip_indices']}",
+        CONSISTENCY: f"CLIP {evaluation.model_name('clip')}, {evaluation.frames.count} frames vs the input sketch",
+        ALIGNMENT: f"X-CLIP {evaluation.model_name('xclip')}, frames {evaluation.frames.xclip_indices}",
     }
     explained: set[str] = set()
     for metric in TABLE_METRICS:
@@ -81,7 +83,7 @@ def methods_table(methods: Mapping[str, Mapping[str, Any]], title: str) -> Table
     return table
 
 
-def print_skipped(rows: Sequence[Mapping[str, Any]]) -> None:
+def print_skipped(rows: Sequence["Evaluation"]) -> None:
     """One yellow footnote per metric that some run skipped, with the reason."""
     from sketchmotion.evaluation.evaluate import skipped_reasons
 
@@ -90,7 +92,7 @@ def print_skipped(rows: Sequence[Mapping[str, Any]]) -> None:
 
 
 def write_json(path: Path, data: Any) -> None:
-    from sketchmotion.evaluation.evaluate import to_json
+    from sketchmotion.evaluation.records import to_json
     from sketchmotion.io import atomic_write_text
 
     if path.is_dir():
@@ -116,7 +118,7 @@ def eval_command(
     at 224 px over white for every method. Without weights the motion metrics are still printed
     and the skipped scores say why.
     """
-    from sketchmotion.evaluation.evaluate import EvalModels, evaluate, evaluate_manifest
+    from sketchmotion.evaluation.evaluate import EvalModels, load_result, score, score_manifest
 
     if manifest is not None and result is not None:
         raise fail("give RESULT or --manifest, not both")
@@ -135,17 +137,18 @@ def eval_command(
             def on_result(index: int, total: int, entry) -> None:
                 status.update(f"evaluating {index + 1}/{total}: {escape(str(entry.result))}")
 
-            data = evaluate_manifest(manifest, models=models, progress=on_result)
-        console.print(methods_table(data["methods"], f"{len(data['runs'])} results of {escape(str(manifest))} (mean ± std)"))
-        print_skipped(data["runs"])
+            scored = score_manifest(manifest, models, progress=on_result)
+        console.print(methods_table(scored.methods, f"{len(scored.runs)} results of {escape(str(manifest))} (mean ± std)"))
+        print_skipped(scored.runs)
+        data: Any = scored
     else:
         with err_console.status("evaluating…"):
-            data = evaluate(result, sketch, prompt, models=models)  # type: ignore[arg-type]
-        if data.get("prompt"):
-            console.print(f"prompt: {escape(data['prompt'])}", highlight=False)
-        console.print(result_table(data))
+            data = evaluation = score(load_result(result, sketch, prompt), models)  # type: ignore[arg-type]
+        if evaluation.prompt:
+            console.print(f"prompt: {escape(evaluation.prompt)}", highlight=False)
+        console.print(result_table(evaluation))
     if json_path is not None:
-        write_json(json_path, data)
+        write_json(json_path, data)  # the same keys as evaluate() / evaluate_manifest() return
 
 
 def register(app: typer.Typer) -> None:

@@ -10,7 +10,7 @@ import typer
 from rich.table import Table
 
 from sketchmotion.animation import Animation
-from sketchmotion.errors import AnimationFileError, ConfigError
+from sketchmotion.errors import ConfigError
 from sketchmotion.writers import playback_order, supported_extensions, write_outputs, writer_for
 
 from .common import console, fail, guarded
@@ -40,11 +40,9 @@ def _animation_file(path: Path) -> Path:
     """The animation file itself, or the ``animation.npz`` of a run folder."""
     if not path.is_dir():
         return path
-    from sketchmotion.pipeline import ANIMATION_NAME
+    from sketchmotion.runs import RunFolder
 
-    if not (path / ANIMATION_NAME).is_file():
-        raise AnimationFileError(f"{path} is a folder without {ANIMATION_NAME} (not a run folder)")
-    return path / ANIMATION_NAME
+    return RunFolder(path).require_animation()
 
 
 @guarded

@@ -11,11 +11,13 @@ from rich.markup import escape
 from rich.table import Table
 
 from sketchmotion.errors import InputError
+from sketchmotion.runs import RUN_PICTURES
 
 from .choices import FIT_HELP, Fit
 from .common import console, err_console, guarded
 
 MAX_STROKE_ROWS = 40
+_PICTURE_NAMES = ", ".join(RUN_PICTURES[:-1]) + f" and {RUN_PICTURES[-1]}"
 
 
 def register(app: typer.Typer) -> None:
@@ -44,7 +46,7 @@ def inspect(
         typer.Option("--size", min=16, max=8192, help="Width of the PNG picture in px (default: twice the canvas, at least 512)."),
     ] = None,
     pictures: Annotated[
-        bool, typer.Option("--pictures", help="Run folder: (re)write losses.png, motion.png and filmstrip.png into it.")
+        bool, typer.Option("--pictures", help=f"Run folder: (re)write {_PICTURE_NAMES} into it.")
     ] = False,
 ) -> None:
     """Show the strokes, control points, Delaunay mesh and canvas mapping of an SVG sketch, or summarise a run folder."""
@@ -54,23 +56,19 @@ def inspect(
     _inspect_svg(target, output, as_json, canvas, max_segment_length, size, fit.value)
 
 
-RUN_PICTURES = ("losses.png", "motion.png", "filmstrip.png")
-
-
 def _inspect_run(run_dir: Path, as_json: bool, pictures: bool) -> None:
     from sketchmotion.animation import Animation
     from sketchmotion.evaluation import motion_metrics
-    from sketchmotion.pipeline import ANIMATION_NAME, HISTORY_NAME, load_run_config
+    from sketchmotion.pipeline import load_run_config
+    from sketchmotion.runs import RunFolder
 
-    if not (run_dir / ANIMATION_NAME).is_file():
-        raise InputError(f"{run_dir} is not a run folder (no {ANIMATION_NAME}); inspect takes an SVG file or a run folder")
-    animation = Animation.load(run_dir / ANIMATION_NAME)
+    folder = RunFolder(run_dir)
+    animation = Animation.load(folder.require_animation("; inspect takes an SVG file or a run folder"))
     config = load_run_config(run_dir)
-    history_path = run_dir / HISTORY_NAME
-    history = json.loads(history_path.read_text()) if history_path.is_file() else []
+    history = folder.history()
     written: list[str] = []
     if pictures:
-        from sketchmotion.writers.plots import write_run_pictures
+        from sketchmotion.runs.report import write_run_pictures
 
         written = [str(p) for p in write_run_pictures(run_dir)]
     metrics = motion_metrics(animation)
@@ -95,7 +93,7 @@ def _inspect_run(run_dir: Path, as_json: bool, pictures: bool) -> None:
         "fps": animation.fps,
         "final_terms": last,
         "motion_metrics": {k: v for k, v in metrics.items() if k != "per_frame"},
-        "pictures": [str(run_dir / name) for name in RUN_PICTURES if (run_dir / name).is_file()],
+        "pictures": [str(path) for path in folder.pictures()],
         "written": written,
     }
     if as_json:
@@ -119,7 +117,7 @@ def _inspect_run(run_dir: Path, as_json: bool, pictures: bool) -> None:
         table.add_row("picture", escape(picture))
     console.print(table)
     if not facts["pictures"]:
-        console.print("no pictures yet: run with --pictures to write losses.png, motion.png and filmstrip.png")
+        console.print(f"no pictures yet: run with --pictures to write {_PICTURE_NAMES}")
 
 
 def _inspect_svg(

@@ -4,20 +4,21 @@ Layout of the output folder ``DIR``::
 
     DIR/<preset>/<name>/      a run folder of sketchmotion.pipeline.animate (config.json,
                               animation.npz, history.json, checkpoint.pt, animation.svg) + eval.json
-    DIR/results.jsonl         one line per run: method (= preset), name, sketch, prompt, result
-                              (the run folder, relative to DIR), status and every evaluate() number
+    DIR/results.jsonl         one line per run (an :class:`AblationRow`): method (= preset), name,
+                              sketch, prompt, result (the run folder, relative to DIR), status
+                              (:class:`~sketchmotion.runs.RunStatus`) and every evaluate() number
 
 ``results.jsonl`` is itself an eval manifest: ``sketchmotion eval --manifest DIR/results.jsonl``
 re-scores it (e.g. once the CLIP weights are available).
 
 The manifest is the eval manifest's format read by
-:func:`~sketchmotion.evaluation.evaluate.read_manifest`: JSON Lines with ``sketch`` and ``prompt``
+:func:`~sketchmotion.evaluation.records.read_manifest`: JSON Lines with ``sketch`` and ``prompt``
 (``name`` optional, default the sketch's file stem; ``result`` / ``method`` are ignored), or a
 ``.json`` object ``{sketch path: prompt}`` such as ``examples/prompts.json``. Relative paths are
 relative to the manifest's folder.
 
 Resumable: a run whose ``animation.npz`` was made with the same configuration (every setting but
-the device) for all its steps is skipped; a run folder with the same ``config.json`` and a
+the device and the unused ``motion.seed``) for all its steps is skipped; a run folder with the same ``config.json`` and a
 ``checkpoint.pt`` but no finished animation is resumed; a folder made with another configuration is
 started over. Its evaluation is reused from ``eval.json`` when the animation and the evaluation
 models are unchanged and no metric was skipped.
@@ -28,6 +29,7 @@ imports when a run starts. Progress leaves through callbacks; nothing is printed
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from dataclasses import dataclass, field
@@ -35,18 +37,22 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from .errors import ConfigError, InputError, NonFiniteLossError
-from .guidance.loader import DEFAULT_CLIP, DEFAULT_TEXT_TO_VIDEO, DEFAULT_XCLIP
+from .pretrained import DEFAULT_CLIP, DEFAULT_TEXT_TO_VIDEO, DEFAULT_XCLIP
 from .io import atomic_write_text
-from .evaluation.evaluate import EvalModels, ManifestEntry, aggregate, load_result, read_manifest, score, to_json
+from .evaluation.evaluate import EvalModels, load_result, score, summarise
+from .evaluation.records import Evaluation, ManifestEntry, read_manifest, to_json
+from .runs.folder import EVAL_NAME, PREVIEW_NAME, RunFolder, RunStatus
 
 DEFAULT_PRESETS = ("livesketch", "no-la", "no-arap", "paper")
 """The paper's ablation (Table 2) and baseline (Table 1, LiveSketch row), in table order."""
 
 RESULTS_NAME = "results.jsonl"
-EVAL_NAME = "eval.json"
-PREVIEW_NAME = "animation.svg"
+"""The ablation folder's table of runs (the run folders' own files are named in :mod:`sketchmotion.runs`)."""
 
-_STALE = ("animation.npz", "checkpoint.pt", "history.json", EVAL_NAME, PREVIEW_NAME)
+__all__ = [  # EVAL_NAME, PREVIEW_NAME, read_manifest are re-exported from runs and evaluation.records
+    "DEFAULT_PRESETS", "EVAL_NAME", "PREVIEW_NAME", "RESULTS_NAME", "AblationResult", "AblationRow", "AblationRun",
+    "AblationSettings", "RunStatus", "plan_runs", "read_manifest", "run_ablation", "run_config", "run_state",
+]
 
 
 @dataclass
@@ -81,11 +87,59 @@ class AblationSettings:
 
 
 @dataclass
+class AblationRow:
+    """One line of ``results.jsonl``: a run and its :class:`~sketchmotion.evaluation.records.Evaluation`.
+
+    ``status`` says how the run was done; a failed run (its loss became NaN) has an ``error`` and
+    no evaluation, and is counted but left out of the table's numbers.
+    """
+
+    preset: str
+    name: str
+    sketch: str
+    prompt: str
+    result: str
+    """The run folder, relative to the ablation folder."""
+    status: RunStatus
+    evaluation: Evaluation | None = None
+    error: str | None = None
+
+    @property
+    def method(self) -> str:
+        """The table row the run belongs to (its preset)."""
+        return self.preset
+
+    def metrics(self) -> dict[str, float | None] | None:
+        """The table's numbers of the run (None for a failed run)."""
+        return None if self.error is not None or self.evaluation is None else self.evaluation.metrics()
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``results.jsonl`` line: the run's keys, then its evaluation's numbers (or its ``error``)."""
+        row: dict[str, Any] = {
+            "method": self.preset,
+            "preset": self.preset,
+            "name": self.name,
+            "sketch": self.sketch,
+            "prompt": self.prompt,
+            "result": self.result,
+            "status": self.status.value,
+        }
+        if self.error is not None:
+            row["error"] = self.error
+        elif self.evaluation is not None:
+            row.update({key: value for key, value in self.evaluation.to_dict().items()
+                        if key not in ("result", "sketch", "prompt", "method", "models")})
+        return row
+
+
+@dataclass
 class AblationRun:
     """One (preset, sketch) run, as given to the callbacks and returned.
 
-    ``status``: ``"animate"`` (from scratch), ``"resume"`` (from its checkpoint), ``"skip"``
-    (finished earlier); after the run ``"done"`` or ``"failed"`` (``error`` says why).
+    ``status``: how it is done (:class:`~sketchmotion.runs.RunStatus`: animated from scratch,
+    resumed from its checkpoint, or skipped, finished earlier), known when it starts;
+    ``finished``: False when ``on_run`` is called as it starts, True when it ends; ``error``: why
+    it failed.
     """
 
     index: int
@@ -96,18 +150,19 @@ class AblationRun:
     prompt: str
     run_dir: Path
     steps: int
-    status: str = "animate"
+    status: RunStatus = RunStatus.ANIMATED
+    finished: bool = False
     error: str | None = None
-    row: dict[str, Any] = field(default_factory=dict)
+    row: AblationRow | None = None
     config: Any = field(default=None, repr=False)
     """The run's :class:`~sketchmotion.optim.RunConfig`."""
 
 
 @dataclass
 class AblationResult:
-    """``rows``: one results.jsonl dict per run; ``methods``: :func:`~.evaluate.aggregate` by preset."""
+    """``rows``: one :class:`AblationRow` per run; ``methods``: :func:`~.evaluate.summarise` by preset."""
 
-    rows: list[dict[str, Any]]
+    rows: list[AblationRow]
     methods: dict[str, dict[str, Any]]
     results_path: Path
     runs: list[AblationRun]
@@ -115,97 +170,63 @@ class AblationResult:
 
 
 def run_config(entry: ManifestEntry, preset: str, settings: AblationSettings):
-    """The :class:`~sketchmotion.optim.RunConfig` of one run (absolute sketch path; ``motion.seed`` = run seed)."""
-    from .optim import RunConfig, apply_preset
+    """The :class:`~sketchmotion.optim.RunConfig` of one run (absolute sketch path)."""
+    from .optim import RunConfig
 
-    config = RunConfig(
-        sketch=str(Path(entry.sketch).resolve()),  # type: ignore[arg-type]
-        prompt=entry.prompt or "",
-        model=settings.model,
-        device=settings.device,
-        dtype=settings.dtype,
-        canvas_size=settings.canvas_size,
-        fps=settings.fps,
-        motion_kind=settings.motion_kind,  # type: ignore[arg-type]
-        fit=settings.fit,
-    )
-    apply_preset(config, preset)
-    optim = config.optim
-    optim.num_frames, optim.render_size, optim.seed = settings.num_frames, settings.render_size, settings.seed
-    optim.regularizer_schedule = settings.regularizer_schedule  # type: ignore[assignment]
-    optim.optimizer = settings.optimizer  # type: ignore[assignment]
-    if settings.steps is not None:
-        optim.steps = settings.steps
-    config.motion.seed = optim.seed  # what the pipeline sets, so saved and expected configs compare equal
-    return config
+    return RunConfig().with_overrides({
+        "sketch": str(Path(entry.sketch).resolve()),  # type: ignore[arg-type]
+        "prompt": entry.prompt or "",
+        "model": settings.model,
+        "device": settings.device,
+        "dtype": settings.dtype,
+        "canvas_size": settings.canvas_size,
+        "fps": settings.fps,
+        "motion_kind": settings.motion_kind,
+        "fit": settings.fit,
+        "preset": preset,
+        "optim.num_frames": settings.num_frames,
+        "optim.render_size": settings.render_size,
+        "optim.seed": settings.seed,
+        "optim.regularizer_schedule": settings.regularizer_schedule,
+        "optim.optimizer": settings.optimizer,
+        "optim.steps": settings.steps,  # None keeps the preset's
+    })
 
 
-def _comparable(config: dict[str, Any] | None) -> Any:
-    """A config dict as JSON would hold it, without the fields that do not change the result (device)."""
-    if not isinstance(config, dict):
-        return None
-    data = json.loads(json.dumps(config))
-    data.pop("device", None)
-    return data
+def run_state(run_dir: Path, config) -> RunStatus:
+    """How a run of ``config`` goes on in ``run_dir`` (see :meth:`~sketchmotion.runs.RunFolder.status_for`)."""
+    return RunFolder(run_dir).status_for(config.to_dict(), config.optim.steps)
 
 
-def run_state(run_dir: Path, config) -> str:
-    """``"skip"`` (finished with this config), ``"resume"`` (same config, checkpoint, unfinished) or ``"animate"``."""
-    from .animation import Animation
-    from .errors import AnimationFileError
-
-    expected = _comparable(config.to_dict())
-    npz = run_dir / "animation.npz"
-    if npz.is_file():
-        try:
-            metadata = Animation.load(npz).metadata
-        except AnimationFileError:
-            metadata = {}
-        if _comparable(metadata.get("config")) == expected and int(metadata.get("steps", -1)) >= config.optim.steps:
-            return "skip"
-    saved = None
-    if (run_dir / "config.json").is_file():
-        try:
-            saved = json.loads((run_dir / "config.json").read_text())
-        except (OSError, json.JSONDecodeError):
-            saved = None
-    if saved is not None and _comparable(saved) == expected and (run_dir / "checkpoint.pt").is_file():
-        return "resume"
-    return "animate"
-
-
-def _animation_stamp(run_dir: Path) -> dict[str, int]:
-    stat = (run_dir / "animation.npz").stat()
-    return {"size": stat.st_size, "mtime_ns": stat.st_mtime_ns}
-
-
-def _cached_evaluation(run_dir: Path, models: EvalModels) -> dict[str, Any] | None:
-    path = run_dir / EVAL_NAME
-    if not path.is_file():
+def _cached_evaluation(folder: RunFolder, models: EvalModels) -> Evaluation | None:
+    if not folder.eval_path.is_file():
         return None
     try:
-        cached = json.loads(path.read_text())
+        cached = json.loads(folder.eval_path.read_text())
     except (OSError, json.JSONDecodeError):
         return None
-    if cached.get("request") != _eval_request(run_dir, models):
+    if not isinstance(cached, dict) or cached.get("request") != _eval_request(folder, models):
         return None
     evaluation = cached.get("evaluation")
     if not isinstance(evaluation, dict) or evaluation.get("skipped"):
         return None  # skipped metrics may be computable now (weights downloaded since)
-    return evaluation
+    try:
+        return Evaluation.from_dict(evaluation)
+    except (TypeError, ValueError):
+        return None
 
 
-def _eval_request(run_dir: Path, models: EvalModels) -> dict[str, Any]:
-    return {"models": {name: list(value) for name, value in models.requested.items()}, "animation": _animation_stamp(run_dir)}
+def _eval_request(folder: RunFolder, models: EvalModels) -> dict[str, Any]:
+    return {"models": {name: list(value) for name, value in models.requested.items()}, "animation": folder.animation_stamp()}
 
 
-def _evaluate_run(run: AblationRun, models: EvalModels) -> dict[str, Any]:
-    cached = _cached_evaluation(run.run_dir, models)
+def _evaluate_run(run: AblationRun, models: EvalModels) -> Evaluation:
+    folder = RunFolder(run.run_dir)
+    cached = _cached_evaluation(folder, models)
     if cached is not None:
         return cached
-    evaluation = score(load_result(run.run_dir), models)
-    evaluation.pop("models", None)
-    atomic_write_text(run.run_dir / EVAL_NAME, to_json({"request": _eval_request(run.run_dir, models), "evaluation": evaluation}))
+    evaluation = dataclasses.replace(score(load_result(run.run_dir), models), models=None)  # the models: once, in the result
+    atomic_write_text(folder.eval_path, to_json({"request": _eval_request(folder, models), "evaluation": evaluation}))
     return evaluation
 
 
@@ -244,12 +265,12 @@ def plan_runs(entries: Sequence[ManifestEntry], out_dir: Path, settings: Ablatio
 
 def _load_prior(config, settings: AblationSettings):
     """The text-to-video components every run of the ablation shares (same model, device, dtype)."""
-    from .guidance.loader import load_text_to_video, parse_dtype
-    from .pipeline import resolve_device
+    from .device import resolve_device, resolve_dtype
+    from .pretrained import load_text_to_video
 
     device = resolve_device(config.device)
     return load_text_to_video(
-        config.model, device, parse_dtype(config.dtype, device), config.revision,
+        config.model, device, resolve_dtype(config.dtype, device), config.revision,
         local_files_only=settings.local_files_only,
     )
 
@@ -290,25 +311,24 @@ def run_ablation(
     models = models or EvalModels(settings.clip_model, settings.xclip_model, settings.device, settings.local_files_only)
     out_dir.mkdir(parents=True, exist_ok=True)
     results_path = out_dir / RESULTS_NAME
-    rows: list[dict[str, Any]] = []
+    rows: list[AblationRow] = []
     components = None  # the text-to-video model, loaded once at the first run that needs it
 
     for run in runs:
         config = run.config
-        run.status = run_state(run.run_dir, config)
-        if run.status == "animate":
-            for stale in _STALE:  # another configuration's files must not be resumed or reused
-                (run.run_dir / stale).unlink(missing_ok=True)
+        folder = RunFolder(run.run_dir)
+        run.status = folder.status_for(config.to_dict(), config.optim.steps)
+        if run.status is RunStatus.ANIMATED:
+            folder.remove_results()  # another configuration's files must not be resumed or reused
         if on_run is not None:
             on_run(run)
-        started_as = run.status
-        if run.status != "skip":
-            outputs = [run.run_dir / PREVIEW_NAME] if settings.preview else []
+        if run.status is not RunStatus.SKIPPED:
+            outputs = [folder.preview_path] if settings.preview else []
             try:
                 if components is None:
                     components = _load_prior(config, settings)
-                animate(config, outputs=outputs, run_dir=run.run_dir, resume=run.status == "resume", progress=on_step, log=log,
-                        components=components)
+                animate(config, outputs=outputs, run_dir=run.run_dir, resume=run.status is RunStatus.RESUMED, progress=on_step,
+                        log=log, components=components)
             except Interrupted as exc:
                 raise Interrupted(
                     f"interrupted in {run.preset}/{run.name}; finished runs are kept: run the same ablate command "
@@ -316,28 +336,17 @@ def run_ablation(
                 ) from None
             except NonFiniteLossError as exc:
                 run.error = str(exc)
-        row: dict[str, Any] = {
-            "method": run.preset,
-            "preset": run.preset,
-            "name": run.name,
-            "sketch": str(run.sketch.resolve()),
-            "prompt": run.prompt,
-            "result": os.path.relpath(run.run_dir, out_dir),
-            "status": {"skip": "skipped", "resume": "resumed", "animate": "animated"}[started_as],
-        }
+        row = AblationRow(run.preset, run.name, str(run.sketch.resolve()), run.prompt, os.path.relpath(run.run_dir, out_dir),
+                          run.status, error=run.error)
         if run.error is None:
-            row.update({key: value for key, value in _evaluate_run(run, models).items()
-                        if key not in ("result", "sketch", "prompt", "method")})
-            run.status = "done"
+            row.evaluation = _evaluate_run(run, models)
         else:
-            row["error"] = run.error
-            run.status = "failed"
             log(f"warning: {run.preset}/{run.name} failed: {run.error}")
-        run.row = row
+        run.row, run.finished = row, True
         rows.append(row)
         atomic_write_text(results_path, "".join(to_json(r, indent=None) for r in rows))
         if on_run is not None:
             on_run(run)
 
-    methods = aggregate(rows, "method", list(dict.fromkeys(settings.presets)))
+    methods = summarise(((row.preset, row.metrics()) for row in rows), list(dict.fromkeys(settings.presets)))
     return AblationResult(rows, methods, results_path, runs, models.describe())

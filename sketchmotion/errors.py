@@ -1,7 +1,8 @@
 """Typed errors. The library raises these; only the CLI turns them into a red line and an exit code.
 
 Exit codes used by the CLI: :class:`InputError` and subclasses -> 2 (bad input from the user),
-anything else derived from :class:`SketchMotionError` -> 1 (a failure while doing the work).
+:class:`Interrupted` -> 130 (Ctrl-C, as shells report SIGINT), anything else derived from
+:class:`SketchMotionError` -> 1 (a failure while doing the work).
 """
 
 from __future__ import annotations
@@ -33,6 +34,10 @@ class ModelNotFoundError(InputError):
 
 class MissingDependencyError(SketchMotionError):
     """An optional dependency is not installed; the message names the extra to install."""
+
+
+class Interrupted(SketchMotionError):
+    """The run was interrupted (Ctrl-C); a checkpoint and the latest animation were saved. CLI exit code 130."""
 
 
 class NonFiniteLossError(SketchMotionError):

@@ -1,14 +1,14 @@
 """The animate pipeline: sketch in, run folder and outputs out. The CLI is a thin layer over this.
 
-A run folder holds ``config.json`` (the resolved :class:`RunConfig`), ``checkpoint.pt``,
-``animation.npz`` (re-exportable with ``sketchmotion export``), ``history.json`` (loss terms per
-step) and the requested outputs.
+A run folder (:mod:`sketchmotion.runs.folder`: its file names and readers) holds ``config.json``
+(the resolved :class:`RunConfig`), ``checkpoint.pt``, ``animation.npz`` (re-exportable with
+``sketchmotion export``), ``history.json`` (loss terms per step), the run's pictures and the
+requested outputs.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,18 +17,17 @@ from typing import Callable, Sequence
 import torch
 
 from .animation import Animation
-from .errors import ConfigError, InputError
-from .io import atomic_write_text
-from .optim import CHECKPOINT_NAME, OptimResult, RunConfig, StepInfo, optimise
+from .device import resolve_device, resolve_dtype
+from .errors import ConfigError, Interrupted
+from .optim import OptimResult, RunConfig, StepInfo, optimise
+from .runs.folder import ANIMATION_NAME, CHECKPOINT_NAME, CONFIG_NAME, HISTORY_NAME, RunFolder
+from .optim.model_defaults import vocabulary_warning
 from .svg.reader import load_sketch
 
-CONFIG_NAME = "config.json"
-ANIMATION_NAME = "animation.npz"
-HISTORY_NAME = "history.json"
-
-
-class Interrupted(InputError):
-    """The run was interrupted (Ctrl-C); a checkpoint and the latest animation were saved."""
+__all__ = [  # the run folder's names are re-exported from sketchmotion.runs, Interrupted from errors
+    "ANIMATION_NAME", "CHECKPOINT_NAME", "CONFIG_NAME", "HISTORY_NAME", "AnimateResult", "Interrupted", "animate",
+    "build_guidance", "default_run_dir", "estimate_step_seconds", "load_run_config",
+]
 
 
 @dataclass
@@ -50,17 +49,10 @@ def default_run_dir(sketch_path: str | Path, root: str | Path = "runs") -> Path:
     return candidate
 
 
-def resolve_device(name: str) -> torch.device:
-    """``auto`` picks cuda, then mps, then cpu; an unavailable device is a :class:`ConfigError`."""
-    from .guidance.loader import resolve_device as _resolve
-
-    return _resolve(name)
-
-
 def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callable[[str], None], components=None):
     """The guidance of a run: target-video guidance when ``config.target`` is set, else SDS.
 
-    ``components``: already loaded :class:`~sketchmotion.guidance.loader.TextToVideoComponents` to
+    ``components``: already loaded :class:`~sketchmotion.pretrained.TextToVideoComponents` to
     build the SDS guidance from (``ablate`` loads the model once for all its runs); they must be on
     ``device``. Their text encoder is kept for the next prompt. None: load ``config.model``.
     """
@@ -78,7 +70,6 @@ def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callabl
     if not config.prompt:
         raise ConfigError("a prompt is required (or --target for target-video guidance)")
     from .guidance import SDSGuidance
-    from .guidance.loader import parse_dtype
 
     if components is not None:
         if components.device != device:
@@ -86,7 +77,7 @@ def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callabl
         shared = dataclasses.replace(config.guidance, keep_text_encoder=True)  # the run's config is left as saved
         guidance = SDSGuidance(components, config.prompt, negative_prompt=config.negative_prompt, config=shared)
     else:
-        dtype = parse_dtype(config.dtype, device)
+        dtype = resolve_dtype(config.dtype, device)
         guidance = SDSGuidance.from_pretrained(
             config.model,
             config.prompt,
@@ -154,17 +145,20 @@ def animate(
     if outputs:
         check_outputs(list(outputs))  # a bad -o fails now, not after the whole run
     run_dir = Path(run_dir) if run_dir is not None else default_run_dir(config.sketch)
+    folder = RunFolder(run_dir)
     if resume:
-        if not (run_dir / CONFIG_NAME).is_file():
-            raise InputError(f"cannot resume: {run_dir} has no {CONFIG_NAME}")
+        folder.require_config()
 
     sketch = load_sketch(config.sketch, canvas_size=config.canvas_size, max_segment_length=config.max_segment_length, fit=config.fit)
     for warning in sketch.warnings:
         log(f"warning: {warning}")
+    vocabulary = vocabulary_warning(config.model, config.prompt) if not config.target else None
+    if vocabulary:
+        log(f"warning: {vocabulary}")
     device = resolve_device(config.device)
     torch.manual_seed(config.optim.seed)
-    config.motion.seed = config.optim.seed
-    model = build_motion_model(config.motion_kind, sketch, config.optim.num_frames, config.motion).to(device)
+    network = dataclasses.replace(config.motion, seed=config.optim.seed)  # the run's one seed initialises the network
+    model = build_motion_model(config.motion_kind, sketch, config.optim.num_frames, network).to(device)
     guidance = build_guidance(config, sketch, device, log, components=components)
 
     regularizers = []
@@ -175,7 +169,7 @@ def animate(
         regularizers.append(ARAPLoss(sketch, losses).to(device))
 
     run_dir.mkdir(parents=True, exist_ok=True)
-    config.save(run_dir / CONFIG_NAME)
+    config.save(folder.config_path)
     if on_ready is not None:
         on_ready(config.optim.steps)
     started = time.perf_counter()
@@ -186,7 +180,7 @@ def animate(
         regularizers,
         config.optim,
         run_dir=run_dir,
-        resume=resume and (run_dir / CHECKPOINT_NAME).exists(),
+        resume=resume and folder.has_checkpoint(),
         callback=progress,
         config_dict=config.to_dict(),
     )
@@ -201,14 +195,14 @@ def animate(
     if config.target:
         metadata["target"] = str(config.target)
     animation = Animation(sketch, result.points, fps=config.fps, metadata=metadata)
-    animation.save(run_dir / ANIMATION_NAME)
-    atomic_write_text(run_dir / HISTORY_NAME, json.dumps(result.history))
+    animation.save(folder.animation_path)
+    folder.write_history(result.history)
     if result.interrupted:
         raise Interrupted(
-            f"interrupted at step {result.step}/{config.optim.steps}; saved {run_dir / ANIMATION_NAME}; "
+            f"interrupted at step {result.step}/{config.optim.steps}; saved {folder.animation_path}; "
             f"continue with: sketchmotion animate --resume {run_dir}"
         )
-    from .writers.plots import write_run_pictures
+    from .runs.report import write_run_pictures
 
     write_run_pictures(run_dir)
     written = write_outputs(animation, list(outputs), size=export_size) if outputs else []
@@ -216,8 +210,5 @@ def animate(
 
 
 def load_run_config(run_dir: str | Path) -> RunConfig:
-    """The resolved config of a run folder."""
-    path = Path(run_dir) / CONFIG_NAME
-    if not path.is_file():
-        raise InputError(f"{run_dir} is not a run folder (no {CONFIG_NAME})")
-    return RunConfig.load(path)
+    """The resolved config of a run folder (:class:`InputError` when it has no ``config.json``)."""
+    return RunConfig.load(RunFolder(run_dir).require_config())

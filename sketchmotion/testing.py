@@ -1,7 +1,7 @@
 """Tiny randomly initialised models in the real folder layouts, for tests and demos without weights.
 
 Like diffusers' ``get_dummy_components``, but written to disk with ``save_pretrained`` so that
-tests load them through :mod:`sketchmotion.guidance.loader`, the path a user's model takes::
+tests load them through :mod:`sketchmotion.pretrained`, the path a user's model takes::
 
     python -m sketchmotion.testing tiny-model DIR    # ModelScope-style text-to-video (64 px frames)
     python -m sketchmotion.testing tiny-clip DIR     # CLIP (224 px input, CLIP normalisation)
@@ -113,7 +113,7 @@ def make_tiny_text_to_video(directory: str | Path, seed: int = 0) -> Path:
     from diffusers import __version__ as diffusers_version
     from transformers import CLIPTextConfig, CLIPTextModel
 
-    from .guidance.loader import quiet_progress_bars
+    from .pretrained import quiet_progress_bars
 
     directory = Path(directory)
     _check_target(directory, "model_index.json")
@@ -166,12 +166,12 @@ def make_tiny_clip(directory: str | Path, seed: int = 0) -> Path:
 
     Real layout of ``openai/clip-vit-base-patch32``: ``config.json``, ``model.safetensors``,
     tokenizer files and ``preprocessor_config.json`` (224 px, CLIP mean/std), so
-    ``CLIPProcessor.from_pretrained(directory)`` and :func:`~sketchmotion.guidance.loader.load_clip`
+    ``CLIPProcessor.from_pretrained(directory)`` and :func:`~sketchmotion.pretrained.load_clip`
     work offline. Returns the folder.
     """
     from transformers import CLIPConfig, CLIPModel
 
-    from .guidance.loader import quiet_progress_bars
+    from .pretrained import quiet_progress_bars
 
     directory = Path(directory)
     _check_target(directory, "config.json")
@@ -197,7 +197,7 @@ def make_tiny_xclip(directory: str | Path, seed: int = 0) -> Path:
     """
     from transformers import XCLIPConfig, XCLIPModel
 
-    from .guidance.loader import quiet_progress_bars
+    from .pretrained import quiet_progress_bars
 
     directory = Path(directory)
     _check_target(directory, "config.json")
@@ -232,18 +232,56 @@ _FACTORIES = {
 }
 
 
+def toy_model_path() -> Path:
+    """The folder of the shipped toy prior (what ``--model toy`` loads): a learned, not random,
+    ModelScope-layout text-to-video model that knows :data:`sketchmotion.toy_prior.vocabulary.PROMPTS`."""
+    from .pretrained.toy import TOY_MODEL_DIR
+
+    return TOY_MODEL_DIR
+
+
+def _train_toy_prior(args: argparse.Namespace) -> Path:
+    from .toy_prior.train import TrainConfig, train_toy_prior
+
+    sources = args.sources or [str(folder) for folder in _default_toy_sources()]
+    config = TrainConfig(seed=args.seed, minutes=args.minutes, steps=args.steps, sources=sources)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    return train_toy_prior(args.directory, config)
+
+
+def _default_toy_sources() -> list[Path]:
+    """``examples/`` of this checkout, and the shared corpus beside it when present."""
+    root = Path(__file__).resolve().parent.parent
+    return [folder for folder in (root / "examples", root.parent / "shared" / "sketches" / "livesketch") if folder.is_dir()]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m sketchmotion.testing {tiny-model,tiny-clip,tiny-xclip} DIR [--seed N]``."""
+    """``python -m sketchmotion.testing {tiny-model,tiny-clip,tiny-xclip} DIR [--seed N]``, or
+    ``python -m sketchmotion.testing train-toy-prior DIR [--minutes N] [--steps N] [--seed S]``."""
     parser = argparse.ArgumentParser(prog="python -m sketchmotion.testing", description=__doc__.split("\n\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
     for name, (_, help_text) in _FACTORIES.items():
         command = commands.add_parser(name, help=f"write {help_text} to DIR", description=f"Write {help_text} to DIR.")
         command.add_argument("directory", metavar="DIR", type=Path, help="output folder (created or replaced)")
         command.add_argument("--seed", type=int, default=0, help="seed of the random weights (default 0)")
+    train = commands.add_parser(
+        "train-toy-prior", help="train the toy text-to-video prior into DIR",
+        description="Train the toy text-to-video prior (the one shipped in sketchmotion/toy_prior/model) into DIR.",
+    )
+    train.add_argument("directory", metavar="DIR", type=Path, help="output folder (created or replaced)")
+    train.add_argument("--minutes", type=float, default=75.0, help="time budget of the UNet training (default 75)")
+    train.add_argument("--steps", type=int, default=None, help="exact number of UNet steps (overrides --minutes)")
+    train.add_argument("--seed", type=int, default=0, help="seed of data, initialisation and noise (default 0)")
+    train.add_argument("--threads", type=int, default=1, help="torch threads (default 1; 0 = torch's default)")
+    train.add_argument("--sources", nargs="*", default=None,
+                       help="folders of training sketches (default: examples/ and ../shared/sketches/livesketch)")
     args = parser.parse_args(argv)
-    factory = _FACTORIES[args.command][0]
     try:
-        path = factory(args.directory, seed=args.seed)
+        if args.command == "train-toy-prior":
+            path = _train_toy_prior(args)
+        else:
+            path = _FACTORIES[args.command][0](args.directory, seed=args.seed)
     except InputError as exc:
         sys.stderr.write(f"error: {exc}\n")
         return 2

@@ -90,7 +90,7 @@ def test_animate_optimizer_and_fit_options(tiny_model, tmp_path):
 
 def test_shared_components_give_the_same_run(tiny_model, tmp_path):
     """animate(..., components=...) (what ablate does) equals a run that loads the model itself."""
-    from sketchmotion.guidance.loader import load_text_to_video
+    from sketchmotion.pretrained import load_text_to_video
 
     own = animate(_small_config(tiny_model, steps=2), run_dir=tmp_path / "own")
     components = load_text_to_video(tiny_model, "cpu")
@@ -124,6 +124,41 @@ def test_interrupt_then_resume_is_bit_for_bit(tiny_model, tmp_path):
     resumed = Animation.load(tmp_path / "cut" / "animation.npz")
     assert resumed.metadata["steps"] == 4
     assert torch.equal(resumed.points, straight.animation.points)
+
+
+def test_paper_schedule_end_to_end_ctrl_c_exits_130_and_resumes_bit_for_bit(tiny_model, tmp_path, monkeypatch):
+    """--schedule paper (the refinement MLP after each update) through the CLI: a run cut by Ctrl-C
+    exits 130 and, resumed, equals a straight run (the refiner's state is in the checkpoint)."""
+    import sketchmotion.pipeline as pipeline
+
+    args = [HORSE, "a galloping horse", "--model", tiny_model, "--schedule", "paper", "--steps", 4, "--frames", 4,
+            "--size", 32, "--device", "cpu", "--checkpoint-every", 1, "--seed", 3]
+    straight = _cli("animate", *args, "--run-dir", tmp_path / "straight")
+    assert straight.exit_code == 0, straight.output
+    history = json.loads((tmp_path / "straight" / "history.json").read_text())
+    assert len(history) == 4 and all({"fidelity", "length", "area", "arap", "sds"} <= row.keys() for row in history)
+    config = json.loads((tmp_path / "straight" / "config.json").read_text())
+    assert config["optim"]["regularizer_schedule"] == "paper" and config["optim"]["seed"] == 3
+    assert torch.load(tmp_path / "straight" / "checkpoint.pt", weights_only=False)["refiner"] is not None
+
+    real_optimise = pipeline.optimise
+
+    def ctrl_c_at_two(*a, callback=None, **k):
+        def step(info):
+            callback(info)
+            if info.step == 2:
+                os.kill(os.getpid(), signal.SIGINT)  # what Ctrl-C sends: the loop finishes the step and saves
+        return real_optimise(*a, callback=step, **k)
+
+    monkeypatch.setattr(pipeline, "optimise", ctrl_c_at_two)
+    cut = _cli("animate", *args, "--run-dir", tmp_path / "cut")
+    assert cut.exit_code == 130, cut.output
+    assert "interrupted at step 2/4" in cut.output and "--resume" in cut.output
+    monkeypatch.setattr(pipeline, "optimise", real_optimise)
+    resumed = _cli("animate", "--resume", tmp_path / "cut")
+    assert resumed.exit_code == 0, resumed.output
+    assert torch.equal(Animation.load(tmp_path / "cut" / "animation.npz").points,
+                       Animation.load(tmp_path / "straight" / "animation.npz").points)
 
 
 def test_missing_model_is_one_clear_line(tmp_path):

@@ -1,7 +1,7 @@
 """Evaluation: CLIP / X-CLIP scores on tiny random models, ``eval`` (one result, manifests, no weights), ``ablate``.
 
 The tiny models are written with ``save_pretrained`` by :mod:`sketchmotion.testing` and loaded
-through :mod:`sketchmotion.guidance.loader`, the path real weights take. Their scores mean nothing;
+through :mod:`sketchmotion.pretrained`, the path real weights take. Their scores mean nothing;
 the tests check plumbing and the properties every model has (range, identity, frame order).
 """
 
@@ -27,7 +27,7 @@ from sketchmotion.evaluation.clip_metrics import (
     text_to_video_alignment,
 )
 from sketchmotion.evaluation.evaluate import aggregate, evaluate, read_manifest, render_animation_frames
-from sketchmotion.guidance.loader import load_clip, load_xclip
+from sketchmotion.pretrained import load_clip, load_xclip
 from sketchmotion.svg.sketch import Sketch
 from sketchmotion.testing import make_tiny_clip, make_tiny_text_to_video, make_tiny_xclip
 
@@ -269,12 +269,12 @@ def test_eval_manifest_aggregates_per_method(tmp_path, models):
 
 
 def test_ablate_end_to_end_and_resumable(tmp_path, models, monkeypatch):
-    from sketchmotion.ablation import AblationSettings, read_manifest as read, run_config, run_state
-    from sketchmotion.guidance import loader
+    from sketchmotion.ablation import AblationSettings, RunStatus, read_manifest as read, run_config, run_state
+    from sketchmotion import pretrained
 
     loads = []
-    real_load = loader.load_text_to_video
-    monkeypatch.setattr(loader, "load_text_to_video", lambda *a, **k: loads.append(a) or real_load(*a, **k))
+    real_load = pretrained.load_text_to_video
+    monkeypatch.setattr(pretrained, "load_text_to_video", lambda *a, **k: loads.append(a) or real_load(*a, **k))
 
     t2v = make_tiny_text_to_video(tmp_path / "t2v")
     for name, y in (("arc", 30), ("wave", 50)):
@@ -313,14 +313,14 @@ def test_ablate_end_to_end_and_resumable(tmp_path, models, monkeypatch):
     assert "0 animated, 1 resumed, 3 finished earlier" in third.stdout
     entry = read(manifest, require=("sketch",))[0]
     same = run_config(entry, "paper", AblationSettings(steps=1, num_frames=4, render_size=32, model=str(t2v), device="cpu"))
-    assert run_state(out / "paper" / "arc", same) == "skip"
+    assert run_state(out / "paper" / "arc", same) is RunStatus.SKIPPED
     same.optim.steps = 2
-    assert run_state(out / "paper" / "arc", same) == "animate"
+    assert run_state(out / "paper" / "arc", same) is RunStatus.ANIMATED
     # the optimiser and the fit are part of a run's identity
     other = run_config(entry, "paper", AblationSettings(steps=1, num_frames=4, render_size=32, model=str(t2v), device="cpu",
                                                         optimizer="tensorwise-adam", fit="viewbox"))
     assert other.optim.optimizer == "tensorwise-adam" and other.fit == "viewbox"
-    assert run_state(out / "paper" / "arc", other) == "animate"
+    assert run_state(out / "paper" / "arc", other) is RunStatus.ANIMATED
     # results.jsonl is itself an eval manifest
     table = _run("eval", "--manifest", str(out / "results.jsonl"), "--clip-model", str(models["clip_dir"]),
                  "--xclip-model", str(models["xclip_dir"]), "--device", "cpu")

@@ -1,7 +1,8 @@
-"""Guidance: the loader (folders, hub cache, offline errors), the tiny-model factories and SDS.
+"""Guidance: the pretrained loading (``sketchmotion.pretrained``: folders, hub cache, offline errors),
+devices and dtypes, the tiny-model factories and SDS.
 
 Everything runs on tiny random models written by ``sketchmotion.testing`` and loaded back through
-the loader, the path a user's model takes. The network is never used: every hub test sets
+``sketchmotion.pretrained``, the path a user's model takes. The network is never used: every hub test sets
 ``HF_HUB_OFFLINE=1`` or ``local_files_only=True`` and points ``HF_HOME`` at a temporary folder.
 """
 
@@ -23,7 +24,8 @@ import torch
 
 from sketchmotion.errors import ConfigError, InputError, ModelNotFoundError
 from sketchmotion.guidance import GuidanceConfig, SDSGuidance, load_text_to_video
-from sketchmotion.guidance import loader
+from sketchmotion import pretrained
+from sketchmotion.device import default_dtype, resolve_device, resolve_dtype
 from sketchmotion.guidance.sds import (
     add_noise,
     augment_frames,
@@ -95,7 +97,7 @@ def test_tiny_model_has_the_real_layout(tiny_dir):
     assert scheduler["beta_schedule"] == "scaled_linear"
     assert (scheduler["beta_start"], scheduler["beta_end"]) == (0.00085, 0.012)
     assert scheduler["num_train_timesteps"] == 1000 and scheduler["prediction_type"] == "epsilon"
-    assert loader.check_folder(tiny_dir, loader.TEXT_TO_VIDEO_LAYOUT) == []
+    assert pretrained.check_folder(tiny_dir, pretrained.TEXT_TO_VIDEO_LAYOUT) == []
 
 
 def test_factory_refuses_to_replace_an_unrelated_folder(tmp_path):
@@ -164,15 +166,15 @@ def test_incomplete_folder_names_the_missing_parts_fast(tiny_dir, tmp_path):
 
 def test_missing_folder_and_wrong_kind_of_model(tiny_dir, tmp_path):
     with pytest.raises(ModelNotFoundError, match="does not exist"):
-        loader.resolve_model_source(str(tmp_path / "nowhere"))
+        pretrained.resolve_model_source(str(tmp_path / "nowhere"))
     with pytest.raises(ConfigError, match="revision"):
-        loader.resolve_model_source(tiny_dir, revision="main")
+        pretrained.resolve_model_source(tiny_dir, revision="main")
     folder = _copy(tiny_dir, tmp_path)
     index = json.loads((folder / "model_index.json").read_text())
     index["unet"] = ["diffusers", "UNet2DConditionModel"]
     (folder / "model_index.json").write_text(json.dumps(index))
     with pytest.raises(InputError, match="UNet2DConditionModel"):
-        loader.resolve_model_source(folder)
+        pretrained.resolve_model_source(folder)
 
 
 def test_sharded_weights_need_all_their_shards(tmp_path):
@@ -182,9 +184,9 @@ def test_sharded_weights_need_all_their_shards(tmp_path):
     index = {"weight_map": {"a": shards[0], "b": shards[1]}}
     (folder / "diffusion_pytorch_model.safetensors.index.json").write_text(json.dumps(index))
     (folder / shards[0]).write_bytes(b"")
-    assert loader.folder_weights(folder, "diffusers") == []
+    assert pretrained.folder_weights(folder, "diffusers") == []
     (folder / shards[1]).write_bytes(b"")
-    (complete,) = loader.folder_weights(folder, "diffusers")
+    (complete,) = pretrained.folder_weights(folder, "diffusers")
     assert complete.variant is None and complete.format == "safetensors" and len(complete.files) == 3
 
 
@@ -199,17 +201,17 @@ def test_select_hub_files_downloads_one_weight_set_per_part():
         repo += [f"{part}/config.json"] + [
             f"{part}/diffusion_pytorch_model{variant}.{ext}" for variant in ("", ".fp16") for ext in ("bin", "safetensors")
         ]
-    fp16 = loader.select_hub_files(repo, loader.TEXT_TO_VIDEO_LAYOUT, prefer_fp16=True)
+    fp16 = pretrained.select_hub_files(repo, pretrained.TEXT_TO_VIDEO_LAYOUT, prefer_fp16=True)
     assert "unet/diffusion_pytorch_model.fp16.safetensors" in fp16 and "text_encoder/model.fp16.safetensors" in fp16
     assert not any(name.endswith(".bin") for name in fp16)
     assert "unet/diffusion_pytorch_model.safetensors" not in fp16 and "README.md" not in fp16
     assert {"model_index.json", "scheduler/scheduler_config.json", "tokenizer/merges.txt", "vae/config.json"} <= set(fp16)
-    full = loader.select_hub_files(repo, loader.TEXT_TO_VIDEO_LAYOUT, prefer_fp16=False)
+    full = pretrained.select_hub_files(repo, pretrained.TEXT_TO_VIDEO_LAYOUT, prefer_fp16=False)
     assert "unet/diffusion_pytorch_model.safetensors" in full and "text_encoder/model.safetensors" in full
     assert not any(".fp16." in name or name.endswith(".bin") for name in full)
     clip_repo = ["README.md", "config.json", "pytorch_model.bin", "model.safetensors", "tf_model.h5",
                  "flax_model.msgpack", "vocab.json", "merges.txt", "tokenizer.json", "preprocessor_config.json"]
-    assert set(loader.select_hub_files(clip_repo, loader.CLIP_LAYOUT, prefer_fp16=False)) == {
+    assert set(pretrained.select_hub_files(clip_repo, pretrained.CLIP_LAYOUT, prefer_fp16=False)) == {
         "config.json", "model.safetensors", "vocab.json", "merges.txt", "tokenizer.json", "preprocessor_config.json"}
 
 
@@ -233,7 +235,7 @@ def test_local_files_only_is_offline_without_the_environment(monkeypatch, tmp_pa
     monkeypatch.setenv("HF_HOME", str(tmp_path))
     started = time.perf_counter()
     with pytest.raises(ModelNotFoundError, match="not available offline"):
-        loader.resolve_model_source("someone/no-such-model", local_files_only=True)
+        pretrained.resolve_model_source("someone/no-such-model", local_files_only=True)
     assert time.perf_counter() - started < 2.0
 
 
@@ -259,7 +261,7 @@ def test_unreachable_hub_fails_fast_when_online(monkeypatch, tmp_path):
     _no_proxies(monkeypatch)
     started = time.perf_counter()
     with pytest.raises(ModelNotFoundError) as caught:
-        loader.resolve_model_source("ali-vilab/text-to-video-ms-1.7b")
+        pretrained.resolve_model_source("ali-vilab/text-to-video-ms-1.7b")
     assert time.perf_counter() - started < 5.0
     message = str(caught.value)
     assert "unreachable" in message and "127.0.0.1" in message and "huggingface-cli download" in message
@@ -282,17 +284,17 @@ def test_probe_counts_any_http_answer_as_reachable(monkeypatch):
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
     try:
-        assert loader.probe_hub(f"http://127.0.0.1:{server.server_port}", timeout=2.0) is None
+        assert pretrained.probe_hub(f"http://127.0.0.1:{server.server_port}", timeout=2.0) is None
     finally:
         server.shutdown()
-    assert "unreachable" in loader.probe_hub(f"http://127.0.0.1:{_closed_port()}", timeout=2.0)
+    assert "unreachable" in pretrained.probe_hub(f"http://127.0.0.1:{_closed_port()}", timeout=2.0)
 
 
 def test_offline_failure_imports_no_model_library(tmp_path):
     """In a fresh interpreter (hub libraries not imported yet) the failure is immediate and light."""
     code = (
         "import sys, time; t = time.perf_counter()\n"
-        "from sketchmotion.guidance.loader import load_text_to_video\n"
+        "from sketchmotion.pretrained import load_text_to_video\n"
         "from sketchmotion.errors import ModelNotFoundError\n"
         "try:\n    load_text_to_video('ali-vilab/text-to-video-ms-1.7b', 'cpu')\n"
         "except ModelNotFoundError as e:\n    print('ERR', e)\n"
@@ -318,7 +320,7 @@ def _fake_cache(cache: Path, repo_id: str, source: Path) -> Path:
 def test_cached_snapshot_is_found_offline_under_old_and_new_names(tiny_dir, offline_env):
     snapshot = _fake_cache(offline_env, "ali-vilab/text-to-video-ms-1.7b", tiny_dir)
     for name in ("ali-vilab/text-to-video-ms-1.7b", "damo-vilab/text-to-video-ms-1.7b"):
-        source = loader.resolve_model_source(name)
+        source = pretrained.resolve_model_source(name)
         assert source.from_hub and source.path == snapshot
         assert source.model_id == "ali-vilab/text-to-video-ms-1.7b" and source.revision == COMMIT
     components = load_text_to_video("ali-vilab/text-to-video-ms-1.7b", "cpu")
@@ -329,23 +331,23 @@ def test_incomplete_cached_snapshot_is_reported(tiny_dir, offline_env):
     snapshot = _fake_cache(offline_env, "ali-vilab/text-to-video-ms-1.7b", tiny_dir)
     shutil.rmtree(snapshot / "unet")
     with pytest.raises(ModelNotFoundError, match=r"incomplete \(unet/ is missing\)"):
-        loader.resolve_model_source("ali-vilab/text-to-video-ms-1.7b")
+        pretrained.resolve_model_source("ali-vilab/text-to-video-ms-1.7b")
 
 
 def test_devices_and_dtypes():
-    assert loader.resolve_device("cpu") == torch.device("cpu")
-    assert loader.resolve_device("auto").type in ("cpu", "cuda", "mps")
+    assert resolve_device("cpu") == torch.device("cpu")
+    assert resolve_device("auto").type in ("cpu", "cuda", "mps")
     if not torch.cuda.is_available():
-        assert loader.resolve_device("auto").type != "cuda"
+        assert resolve_device("auto").type != "cuda"
         with pytest.raises(ConfigError, match="CUDA is not available"):
-            loader.resolve_device("cuda")
+            resolve_device("cuda")
     with pytest.raises(ConfigError):
-        loader.resolve_device("tpu")
-    assert loader.default_dtype("cpu") == torch.float32 and loader.default_dtype("cuda") == torch.float16
-    assert loader.resolve_dtype("auto", "cpu") == torch.float32
-    assert loader.resolve_dtype("fp16", "cpu") == torch.float16 and loader.resolve_dtype("bf16", "cpu") == torch.bfloat16
+        resolve_device("tpu")
+    assert default_dtype("cpu") == torch.float32 and default_dtype("cuda") == torch.float16
+    assert resolve_dtype("auto", "cpu") == torch.float32
+    assert resolve_dtype("fp16", "cpu") == torch.float16 and resolve_dtype("bf16", "cpu") == torch.bfloat16
     with pytest.raises(ConfigError, match="unknown dtype"):
-        loader.resolve_dtype("int8", "cpu")
+        resolve_dtype("int8", "cpu")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -551,7 +553,7 @@ def test_fp16_model_gives_float32_finite_frame_gradients(tiny_dir):
 def test_tiny_clip_loads_through_the_loader(tmp_path):
     folder = tmp_path / "clip"
     assert tiny_models.main(["tiny-clip", str(folder)]) == 0
-    model, processor = loader.load_clip(folder, "cpu")
+    model, processor = pretrained.load_clip(folder, "cpu")
     assert type(model).__name__ == "CLIPModel" and type(processor).__name__ == "CLIPProcessor"
     assert list(processor.image_processor.image_mean) == pytest.approx([0.48145466, 0.4578275, 0.40821073])
     image = (torch.rand(100, 120, 3, generator=torch.Generator().manual_seed(15)) * 255).to(torch.uint8).numpy()
@@ -562,12 +564,12 @@ def test_tiny_clip_loads_through_the_loader(tmp_path):
     features = getattr(features, "pooler_output", features)
     assert torch.isfinite(features).all()
     assert torch.nn.functional.cosine_similarity(features[0], features[1], dim=0) > 0.9999
-    assert loader.model_description(model)["model"] == str(folder)
+    assert pretrained.load_eval_model("clip", folder, "cpu").source.describe()["model"] == str(folder)
 
 
 def test_tiny_xclip_loads_through_the_loader(tmp_path):
     folder = make_tiny_xclip(tmp_path / "xclip")
-    model, processor = loader.load_xclip(folder, "cpu")
+    model, processor = pretrained.load_xclip(folder, "cpu")
     assert type(model).__name__ == "XCLIPModel" and type(processor).__name__ == "XCLIPProcessor"
     assert list(processor.image_processor.image_mean) == pytest.approx([0.485, 0.456, 0.406])
     frames = [(torch.rand(64, 64, 3, generator=torch.Generator().manual_seed(k)) * 255).to(torch.uint8).numpy() for k in range(8)]
@@ -583,4 +585,4 @@ def test_tiny_xclip_loads_through_the_loader(tmp_path):
 
 def test_missing_clip_offline_names_the_clip_option(offline_env):
     with pytest.raises(ModelNotFoundError, match="--clip-model PATH"):
-        loader.load_clip(device="cpu")
+        pretrained.load_clip(device="cpu")

@@ -1,5 +1,6 @@
 """Schedule, presets and run-config round trip (no model needed)."""
 
+import json
 import math
 
 import pytest
@@ -62,3 +63,42 @@ def test_run_config_round_trip(tmp_path):
     cfg.save(tmp_path / "config.json")
     back = RunConfig.load(tmp_path / "config.json")
     assert back.to_dict() == cfg.to_dict()
+
+
+def test_presets_are_data_and_every_one_sets_the_loss_weights():
+    for name, preset in PRESETS.items():
+        assert preset.description
+        cfg = RunConfig()
+        cfg.losses.lambda_arap = 7.0  # a preset sets all three weights, whatever was there
+        apply_preset(cfg, name)
+        assert cfg.preset == name and cfg.losses.lambda_arap in (0.0, 0.1)
+    assert PRESETS["fast"].settings()["optim.steps"] == 200
+
+
+def test_with_overrides_orders_preset_target_then_fields():
+    base = RunConfig()
+    cfg = base.with_overrides({"preset": "fast", "optim.steps": 30, "losses.lambda_arap": None, "sketch": "a.svg"}, prompt="p")
+    assert (cfg.preset, cfg.optim.steps, cfg.optim.passes, cfg.sketch, cfg.prompt) == ("fast", 30, "single", "a.svg", "p")
+    assert cfg.losses.lambda_arap == 0.1  # None keeps the preset's value
+    assert base.optim.steps == 1000 and base.preset == "paper"  # a copy: the original is left as it was
+    target = base.with_overrides({"target": "t.gif", "optim.lr_local": 0.5})
+    assert target.optim.optimizer == "tensorwise-adam" and target.optim.lr_local == 0.5  # --target's defaults, then the value
+    assert base.with_overrides({"optim.adam_betas": [0.8, 0.9]}).optim.adam_betas == (0.8, 0.9)
+    with pytest.raises(ConfigError, match="optim.stepz, colour"):
+        base.with_overrides({"optim.stepz": 3, "colour": "red"})
+    with pytest.raises(ConfigError, match="unknown preset"):
+        base.with_overrides(preset="nope")
+
+
+def test_unknown_keys_in_a_saved_config_are_named(tmp_path):
+    data = RunConfig(sketch="a.svg").to_dict()
+    data["optim"]["warmup"] = 3
+    data["colour"] = "red"
+    (tmp_path / "config.json").write_text(json.dumps(data))
+    with pytest.raises(ConfigError, match=r"config.json.*colour, optim\.warmup"):
+        RunConfig.load(tmp_path / "config.json")
+    (tmp_path / "config.json").write_text(json.dumps({"sketch": "a.svg", "optim": {"steps": 3}}))
+    assert RunConfig.load(tmp_path / "config.json").optim.steps == 3  # keys left out keep their defaults
+    (tmp_path / "config.json").write_text("[1, 2]")
+    with pytest.raises(ConfigError, match="not a JSON object"):
+        RunConfig.load(tmp_path / "config.json")

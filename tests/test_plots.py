@@ -12,7 +12,7 @@ from browser_utils import SAMPLE_FRAMES, sample_animation
 from sketchmotion import Animation
 from sketchmotion.errors import AnimationFileError, InputError
 from sketchmotion.evaluation import motion_metrics
-from sketchmotion.writers import plots
+from sketchmotion.runs import report as plots
 
 
 def _history(num_steps: int = 60) -> list[dict]:

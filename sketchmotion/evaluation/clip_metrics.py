@@ -142,7 +142,7 @@ def sketch_to_video_consistency(model: Any, processor: Any, sketch_image: Any, f
     """Mean cosine similarity between the CLIP embedding of the input sketch and of each frame.
 
     Args:
-        model: a ``CLIPModel`` (e.g. from :func:`~sketchmotion.guidance.loader.load_clip`).
+        model: a ``CLIPModel`` (e.g. from :func:`~sketchmotion.pretrained.load_clip`).
         processor: its ``CLIPProcessor``.
         sketch_image: ``(H, W, 3)`` uint8 RGB render of the input sketch over white.
         frames: ``(N, H, W, 3)`` uint8 RGB frames of the animation (see :func:`as_uint8_frames`),
@@ -165,7 +165,7 @@ def text_to_video_alignment(model: Any, processor: Any, prompt: str, frames: Any
     """X-CLIP cosine similarity between ``prompt`` and the video of ``frames``.
 
     Args:
-        model: an ``XCLIPModel`` (e.g. from :func:`~sketchmotion.guidance.loader.load_xclip`).
+        model: an ``XCLIPModel`` (e.g. from :func:`~sketchmotion.pretrained.load_xclip`).
         processor: its ``XCLIPProcessor`` (X-CLIP's ImageNet normalisation).
         prompt: the text.
         frames: ``(N, H, W, 3)`` uint8 RGB frames; ``num_frames`` of them are sampled with

@@ -12,12 +12,15 @@ Scores (see :mod:`.clip_metrics` for exactly what is computed): ``sketch_to_vide
 A metric that cannot be computed is ``None`` and its reason is under ``skipped`` — missing weights
 (:class:`~sketchmotion.errors.ModelNotFoundError`), no prompt, or a video without control points.
 Never a silent zero.
+
+:func:`score` and :func:`score_manifest` return typed records (:class:`~.records.Evaluation`,
+:class:`ManifestEvaluation`); :func:`evaluate` and :func:`evaluate_manifest` return their JSON dicts,
+the files ``sketchmotion eval --json`` writes.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
 from dataclasses import dataclass
@@ -28,13 +31,12 @@ import numpy as np
 
 from ..animation import Animation
 from ..errors import InputError, MissingDependencyError, ModelNotFoundError
-from ..guidance.loader import DEFAULT_CLIP, DEFAULT_XCLIP, library_versions
+from ..pretrained import DEFAULT_CLIP, DEFAULT_XCLIP, EvalModel, library_versions
+from ..runs.folder import RunFolder
+from ..video_io import VIDEO_SUFFIXES, is_video, read_video_frames
 from .clip_metrics import EVAL_SIZE, XCLIP_FRAMES, eval_frames, sample_frame_indices
 from .motion_metrics import MOTION_METRIC_KEYS, motion_metrics
-
-CONSISTENCY = "sketch_to_video_consistency"
-ALIGNMENT = "text_to_video_alignment"
-MOTION = "motion"
+from .records import ALIGNMENT, CONSISTENCY, MOTION, Evaluation, FrameSample, ManifestEntry, read_manifest, to_json, table_metrics
 
 TABLE_METRICS: tuple[str, ...] = (CONSISTENCY, ALIGNMENT, *MOTION_METRIC_KEYS)
 """Columns of the paper-style table, in order: the two model scores, then the motion metrics."""
@@ -50,11 +52,12 @@ METRIC_LABELS: Mapping[str, str] = {
 }
 """Human-readable column names (arrows: which way is better; motion magnitude says how much moves)."""
 
-VIDEO_SUFFIXES = (".gif", ".mp4", ".webm", ".mov", ".mkv", ".avi")
-"""Result files read as plain videos (no control points: no motion metrics)."""
-
-RUN_ANIMATION = "animation.npz"
-RUN_CONFIG = "config.json"
+__all__ = [  # read_manifest, ManifestEntry, to_json and VIDEO_SUFFIXES live in .records and video_io
+    "ALIGNMENT", "CONSISTENCY", "METRIC_LABELS", "MOTION", "TABLE_METRICS", "VIDEO_SUFFIXES", "EvalInput", "EvalModels",
+    "Evaluation", "ManifestEntry", "ManifestEvaluation", "aggregate", "evaluate", "evaluate_manifest", "evaluation_versions",
+    "flat_metrics", "load_result", "read_manifest", "read_video_frames", "render_animation_frames", "render_sketch_image",
+    "score", "score_manifest", "skipped_reasons", "summarise", "to_json",
+]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -97,30 +100,6 @@ def render_sketch_image(sketch: Any, size: int = EVAL_SIZE) -> np.ndarray:
     return render_animation_frames(Animation.static(sketch, 1), size)[0]
 
 
-def read_video_frames(path: str | os.PathLike) -> np.ndarray:
-    """Frames of a GIF or video file as ``(N, H, W, 3)`` uint8 RGB, transparency composited over white."""
-    import imageio.v3 as iio
-
-    path = Path(path)
-    try:
-        if path.suffix.lower() == ".gif":
-            frames = np.asarray(iio.imread(path, index=None, mode="RGBA"))
-        else:
-            frames = np.asarray(iio.imread(path, index=None, plugin="FFMPEG"))
-    except Exception as exc:  # imageio raises plugin-specific errors for unreadable files
-        raise InputError(f"cannot read video {path}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
-    if frames.ndim == 3:  # one frame
-        frames = frames[None]
-    if frames.ndim != 4 or frames.shape[0] == 0:
-        raise InputError(f"{path} has no frames")
-    if frames.shape[-1] == 4:
-        rgb, alpha = frames[..., :3].astype(np.float32), frames[..., 3:].astype(np.float32) / 255.0
-        frames = (rgb * alpha + 255.0 * (1.0 - alpha) + 0.5).astype(np.uint8)
-    elif frames.shape[-1] == 1:
-        frames = np.repeat(frames, 3, axis=-1)
-    return np.ascontiguousarray(frames[..., :3].astype(np.uint8))
-
-
 def _prompt_of(animation: Animation, config: Mapping[str, Any] | None) -> str | None:
     for source in (config or {}, animation.metadata, animation.metadata.get("config") or {}):
         prompt = source.get("prompt") if isinstance(source, Mapping) else None
@@ -143,21 +122,15 @@ def load_result(result: str | os.PathLike, sketch: str | os.PathLike | None = No
         raise InputError(f"result not found: {path}")
     config: dict[str, Any] | None = None
     if path.is_dir():
-        npz = path / RUN_ANIMATION
-        if not npz.is_file():
-            unfinished = " (it has a checkpoint: finish it with `sketchmotion animate --resume`)" if (path / "checkpoint.pt").is_file() else ""
-            raise InputError(f"{path} is not a run folder: no {RUN_ANIMATION}{unfinished}")
-        if (path / RUN_CONFIG).is_file():
-            try:
-                config = json.loads((path / RUN_CONFIG).read_text())
-            except (OSError, json.JSONDecodeError) as exc:
-                raise InputError(f"cannot read {path / RUN_CONFIG}: {exc}") from None
+        folder = RunFolder(path)
+        npz = folder.require_animation()
+        config = folder.config_data() if folder.has_config() else None
         kind = "run"
         animation = Animation.load(npz)
     elif path.suffix.lower() == ".npz":
         kind = "animation"
         animation = Animation.load(path)
-    elif path.suffix.lower() in VIDEO_SUFFIXES:
+    elif is_video(path):
         missing = [name for name, value in (("--sketch", sketch), ("--prompt", prompt)) if not value]
         if missing:
             raise InputError(f"a {path.suffix.lower()} result needs {' and '.join(missing)} (the input sketch and the prompt it was made from)")
@@ -212,34 +185,31 @@ class EvalModels:
         }
         self.device = device
         self.local_files_only = local_files_only
-        self._loaded: dict[str, tuple[Any, Any]] = {}
+        self._loaded: dict[str, EvalModel] = {}
         self._errors: dict[str, str] = {}
 
     def get(self, name: str) -> tuple[Any, Any]:
         """``(model, processor)`` for ``"clip"`` or ``"xclip"``; raises the (remembered) loading error."""
-        if name in self._loaded:
-            return self._loaded[name]
-        if name in self._errors:
-            raise ModelNotFoundError(self._errors[name])
-        from ..guidance import loader
+        if name not in self._loaded:
+            if name in self._errors:
+                raise ModelNotFoundError(self._errors[name])
+            from ..pretrained import load_eval_model
 
-        load = loader.load_clip if name == "clip" else loader.load_xclip
-        model_id, revision = self.requested[name]
-        try:
-            self._loaded[name] = load(model_id, self.device, None, revision, local_files_only=self.local_files_only)
-        except _SKIPPABLE as exc:
-            self._errors[name] = str(exc)
-            raise
-        return self._loaded[name]
+            model_id, revision = self.requested[name]
+            try:
+                self._loaded[name] = load_eval_model(name, model_id, self.device, None, revision, local_files_only=self.local_files_only)
+            except _SKIPPABLE as exc:
+                self._errors[name] = str(exc)
+                raise
+        loaded = self._loaded[name]
+        return loaded.model, loaded.processor
 
     def describe(self) -> dict[str, Any]:
         """Ids, revisions and folders of both models (loaded or not, with the reason) and library versions."""
-        from ..guidance.loader import model_description
-
         described: dict[str, Any] = {}
         for name, (model_id, revision) in self.requested.items():
             if name in self._loaded:
-                entry = dict(model_description(self._loaded[name][0]))
+                entry = dict(self._loaded[name].source.describe())
                 entry.pop("versions", None)
                 entry["loaded"] = True
             else:
@@ -260,8 +230,8 @@ def evaluation_versions() -> dict[str, str | None]:
 # One result
 
 
-def score(item: EvalInput, models: EvalModels) -> dict[str, Any]:
-    """Every metric of a loaded result: the dict :func:`evaluate` returns (without re-reading anything)."""
+def score(item: EvalInput, models: EvalModels) -> Evaluation:
+    """Every metric of a loaded result (without re-reading anything); :func:`evaluate` returns its dict."""
     from .clip_metrics import sketch_to_video_consistency, text_to_video_alignment
 
     skipped: dict[str, str] = {}
@@ -287,24 +257,20 @@ def score(item: EvalInput, models: EvalModels) -> dict[str, Any]:
     else:
         motion = None
         skipped[MOTION] = "needs the control points: only sketchmotion results (run folder or animation .npz) have them"
-    return {
-        "result": item.result,
-        "kind": item.kind,
-        "sketch": item.sketch,
-        "prompt": item.prompt,
-        "method": item.method,
-        CONSISTENCY: consistency,
-        ALIGNMENT: alignment,
-        MOTION: motion,
-        "skipped": skipped,
-        "frames": {
-            "count": int(item.frames.shape[0]),
-            "size": EVAL_SIZE,
-            "background": "white",
-            "xclip_indices": sample_frame_indices(int(item.frames.shape[0]), XCLIP_FRAMES),
-        },
-        "models": models.describe(),
-    }
+    count = int(item.frames.shape[0])
+    return Evaluation(
+        result=item.result,
+        kind=item.kind,
+        sketch=item.sketch,
+        prompt=item.prompt,
+        method=item.method,
+        sketch_to_video_consistency=consistency,
+        text_to_video_alignment=alignment,
+        motion=motion,
+        skipped=skipped,
+        frames=FrameSample(count, EVAL_SIZE, "white", sample_frame_indices(count, XCLIP_FRAMES)),
+        models=models.describe(),
+    )
 
 
 def evaluate(
@@ -341,118 +307,40 @@ def evaluate(
     """
     item = load_result(result, sketch, prompt)
     models = models or EvalModels(clip_model, xclip_model, device, local_files_only)
-    return score(item, models)
+    return score(item, models).to_dict()
 
 
 # ----------------------------------------------------------------------------------------------
 # Manifests and the paper-style table
 
 
-@dataclass
-class ManifestEntry:
-    """One line of a manifest; paths are resolved against the manifest's folder."""
-
-    result: Path | None
-    sketch: Path | None
-    prompt: str | None
-    method: str | None
-    line: int
-    name: str | None = None
+def flat_metrics(row: Mapping[str, Any] | Evaluation) -> dict[str, float | None]:
+    """The table's numbers of one evaluation (or its dict): the two model scores and the motion scalars (None when skipped)."""
+    if isinstance(row, Evaluation):
+        return row.metrics()
+    return table_metrics(row.get(CONSISTENCY), row.get(ALIGNMENT), row.get(MOTION))
 
 
-def read_manifest(path: str | os.PathLike, *, require: Sequence[str] = ("result",)) -> list[ManifestEntry]:
-    """Read a manifest: JSON Lines (any suffix but ``.json``) of ``{"result", "sketch", "prompt",
-    "method", "name"}`` (every key optional unless in ``require``), or a ``.json`` file holding one
-    object ``{sketch path: prompt}`` like ``examples/prompts.json``.
+def summarise(members: Iterable[tuple[str, Mapping[str, float | None] | None]], order: Sequence[str] | None = None) -> dict[str, dict[str, Any]]:
+    """Mean ± standard deviation of every table metric per group, from ``(group, metrics)`` pairs.
 
-    Blank lines and lines starting with ``#`` are ignored. Relative paths are relative to the
-    manifest's folder. ``name`` (optional) names the run folder ``ablate`` writes (default: the
-    sketch's file stem). Files named by ``result`` and ``sketch`` must exist. Raises
-    :class:`InputError` naming the line.
+    ``metrics`` is an :meth:`Evaluation.metrics` dict, or None for a failed run (counted, no
+    numbers). Returns ``{group: {"count": runs, metric: {"mean", "std", "n"}}}`` in ``order``
+    (groups not in it follow in order of first appearance; groups of ``order`` without members are
+    left out). ``std`` is the population standard deviation (``ddof = 0``; one run gives 0). A
+    metric that is None (skipped) is left out of its mean; a metric no member has gets ``mean`` and
+    ``std`` None, ``n`` 0.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"manifest not found: {path}")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read manifest {path}: {exc}") from None
-    base = path.parent
-    records: list[tuple[int, Any]] = []
-    if path.suffix.lower() == ".json":  # {sketch path: prompt}, like examples/prompts.json
-        try:
-            mapping = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{path}: not JSON ({exc.msg} at line {exc.lineno})") from None
-        if not isinstance(mapping, dict) or not all(isinstance(value, str) for value in mapping.values()):
-            raise InputError(f"{path}: a .json manifest must be an object {{sketch path: prompt}}; use .jsonl for lines")
-        records = [(index + 1, {"sketch": key, "prompt": value}) for index, (key, value) in enumerate(mapping.items())]
-    else:
-        for number, line in enumerate(text.splitlines(), start=1):
-            if not line.strip() or line.lstrip().startswith("#"):
-                continue
-            try:
-                records.append((number, json.loads(line)))
-            except json.JSONDecodeError as exc:
-                raise InputError(f"{path}:{number}: not a JSON line ({exc.msg})") from None
-    entries = []
-    for number, record in records:
-        if not isinstance(record, dict):
-            raise InputError(f"{path}:{number}: expected a JSON object with result, sketch, prompt, method")
-        missing = [key for key in require if not record.get(key)]
-        if missing:
-            raise InputError(f"{path}:{number}: missing {', '.join(missing)}")
-        for key in ("result", "sketch", "prompt", "method", "name"):
-            if record.get(key) is not None and not isinstance(record[key], str):
-                raise InputError(f"{path}:{number}: {key} must be a string")
-        resolved: dict[str, Path | None] = {}
-        for key in ("result", "sketch"):
-            value = record.get(key)
-            if value:
-                target = Path(value).expanduser()
-                target = target if target.is_absolute() else base / target
-                if not target.exists():
-                    raise InputError(f"{path}:{number}: {key} not found: {target}")
-                resolved[key] = target
-            else:
-                resolved[key] = None
-        entries.append(ManifestEntry(resolved["result"], resolved["sketch"], record.get("prompt") or None,
-                                     record.get("method") or None, number, record.get("name") or None))
-    if not entries:
-        raise InputError(f"manifest {path} lists nothing")
-    return entries
-
-
-def flat_metrics(row: Mapping[str, Any]) -> dict[str, float | None]:
-    """The table's numbers of one evaluation: the two model scores and the motion scalars (None when skipped)."""
-    motion = row.get(MOTION) or {}
-    values: dict[str, float | None] = {CONSISTENCY: row.get(CONSISTENCY), ALIGNMENT: row.get(ALIGNMENT)}
-    for key in MOTION_METRIC_KEYS:
-        values[key] = motion.get(key)
-    return values
-
-
-def aggregate(rows: Iterable[Mapping[str, Any]], by: str = "method", order: Sequence[str] | None = None) -> dict[str, dict[str, Any]]:
-    """Mean ± standard deviation of every table metric per ``row[by]``.
-
-    Returns ``{method: {"count": runs, metric: {"mean", "std", "n"}}}`` in ``order`` (methods not
-    in it follow in order of first appearance). ``std`` is the population standard deviation
-    (``ddof = 0``; one run gives 0). Rows where a metric is None (skipped) or that carry an
-    ``error`` are left out of that metric; a metric no row has gets ``mean`` and ``std`` None,
-    ``n`` 0. Rows without ``by`` are grouped under ``"all"``.
-    """
-    groups: dict[str, list[Mapping[str, Any]]] = {}
-    for name in order or ():
-        groups[name] = []
-    for row in rows:
-        groups.setdefault(str(row.get(by) or "all"), []).append(row)
+    groups: dict[str, list[Mapping[str, float | None] | None]] = {name: [] for name in order or ()}
+    for name, metrics in members:
+        groups.setdefault(name, []).append(metrics)
     table: dict[str, dict[str, Any]] = {}
-    for name, members in groups.items():
-        if not members and order and name in order:
+    for name, group in groups.items():
+        if not group:
             continue
-        summary: dict[str, Any] = {"count": len(members)}
+        summary: dict[str, Any] = {"count": len(group)}
         for metric in TABLE_METRICS:
-            values = [flat_metrics(row)[metric] for row in members if not row.get("error")]
+            values = [metrics[metric] for metrics in group if metrics is not None]
             values = [float(value) for value in values if value is not None and math.isfinite(value)]
             if values:
                 summary[metric] = {"mean": float(np.mean(values)), "std": float(np.std(values)), "n": len(values)}
@@ -460,6 +348,51 @@ def aggregate(rows: Iterable[Mapping[str, Any]], by: str = "method", order: Sequ
                 summary[metric] = {"mean": None, "std": None, "n": 0}
         table[name] = summary
     return table
+
+
+def aggregate(rows: Iterable[Mapping[str, Any]], by: str = "method", order: Sequence[str] | None = None) -> dict[str, dict[str, Any]]:
+    """Mean ± standard deviation of every table metric per ``row[by]`` (see :func:`summarise`).
+
+    Rows are evaluation dicts (``eval --json``, ``results.jsonl`` lines). Rows that carry an
+    ``error`` are counted but left out of every metric. Rows without ``by`` are grouped under
+    ``"all"``.
+    """
+    return summarise(((str(row.get(by) or "all"), None if row.get("error") else flat_metrics(row)) for row in rows), order)
+
+
+@dataclass
+class ManifestEvaluation:
+    """Every result of a manifest (each with its method, without ``models``), the table per method, the models."""
+
+    manifest: str
+    runs: list[Evaluation]
+    methods: dict[str, dict[str, Any]]
+    models: dict[str, Any]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"manifest": self.manifest, "runs": [run.to_dict() for run in self.runs], "methods": self.methods, "models": self.models}
+
+
+def score_manifest(
+    manifest: str | os.PathLike,
+    models: EvalModels,
+    progress: Callable[[int, int, ManifestEntry], None] | None = None,
+) -> ManifestEvaluation:
+    """Evaluate every line of a manifest (``result`` required) and summarise per method.
+
+    ``progress(index, total, entry)`` is called before each result (index from 0). A line without
+    ``method`` takes the preset recorded in its result, else ``"all"``.
+    """
+    entries = read_manifest(manifest, require=("result",))
+    runs = []
+    for index, entry in enumerate(entries):
+        if progress is not None:
+            progress(index, len(entries), entry)
+        evaluation = score(load_result(entry.result, entry.sketch, entry.prompt), models)  # type: ignore[arg-type]
+        runs.append(dataclasses.replace(evaluation, method=entry.method or evaluation.method or "all", models=None))
+    order = list(dict.fromkeys(run.method or "all" for run in runs))
+    table = summarise(((run.method or "all", run.metrics()) for run in runs), order)
+    return ManifestEvaluation(str(manifest), runs, table, models.describe())
 
 
 def evaluate_manifest(
@@ -477,43 +410,18 @@ def evaluate_manifest(
     ``progress(index, total, entry)`` is called before each result (index from 0). A line without
     ``method`` takes the preset recorded in its result, else ``"all"``.
 
-    Returns ``{"manifest", "runs": [evaluate() dicts, each with its "method"], "methods":
-    aggregate(runs), "models"}``.
+    Returns the dict of :func:`score_manifest`: ``{"manifest", "runs": [evaluate() dicts, each
+    with its "method"], "methods": aggregate(runs), "models"}``.
     """
-    entries = read_manifest(manifest, require=("result",))
     models = models or EvalModels(clip_model, xclip_model, device, local_files_only)
-    runs = []
-    for index, entry in enumerate(entries):
-        if progress is not None:
-            progress(index, len(entries), entry)
-        row = score(load_result(entry.result, entry.sketch, entry.prompt), models)  # type: ignore[arg-type]
-        row["method"] = entry.method or row.get("method") or "all"
-        row.pop("models", None)
-        runs.append(row)
-    order = list(dict.fromkeys(row["method"] for row in runs))
-    return {"manifest": str(manifest), "runs": runs, "methods": aggregate(runs, "method", order), "models": models.describe()}
+    return score_manifest(manifest, models, progress).to_dict()
 
 
-def skipped_reasons(rows: Iterable[Mapping[str, Any]]) -> dict[str, str]:
+def skipped_reasons(rows: Iterable[Mapping[str, Any] | Evaluation]) -> dict[str, str]:
     """One reason per skipped metric over many evaluations (the first seen), for a table's footnotes."""
     reasons: dict[str, str] = {}
     for row in rows:
-        for metric, reason in (row.get("skipped") or {}).items():
+        skipped = row.skipped if isinstance(row, Evaluation) else (row.get("skipped") or {})
+        for metric, reason in skipped.items():
             reasons.setdefault(metric, reason)
     return reasons
-
-
-def to_json(data: Any, indent: int | None = 2) -> str:
-    """Strict JSON (no NaN) of an evaluation or a table and a final newline; ``indent`` None gives one
-    line (a JSON Lines record). Dataclasses, paths and numpy scalars are converted."""
-
-    def default(value: Any) -> Any:
-        if isinstance(value, Path):
-            return str(value)
-        if dataclasses.is_dataclass(value) and not isinstance(value, type):
-            return dataclasses.asdict(value)
-        if isinstance(value, np.generic):
-            return value.item()
-        raise TypeError(f"cannot write {type(value).__name__} as JSON")
-
-    return json.dumps(data, indent=indent, ensure_ascii=False, allow_nan=False, default=default) + "\n"

@@ -36,8 +36,8 @@ import torch
 import torch.nn.functional as F
 
 from ..errors import ConfigError, InputError
+from ..pretrained import DEFAULT_TEXT_TO_VIDEO, TextToVideoComponents, load_text_to_video
 from .base import GuidanceResult
-from .loader import DEFAULT_TEXT_TO_VIDEO, TextToVideoComponents, load_text_to_video
 
 WEIGHTINGS = ("1-alpha_bar", "sqrt(1-alpha_bar)", "uniform")
 """``w(t)`` choices: ``1-alpha_bar`` = σ_t² (DreamFusion, LiveSketch); ``sqrt(1-alpha_bar)`` = σ_t
@@ -151,7 +151,10 @@ def sds_gradient(eps_hat: torch.Tensor, noise: torch.Tensor, weight: torch.Tenso
 
 
 def latent_surrogate(latents: torch.Tensor, gradient: torch.Tensor) -> torch.Tensor:
-    """Scalar ``Σ latents * gradient`` whose gradient w.r.t. ``latents`` is exactly ``gradient``."""
+    """Scalar ``Σ latents * gradient`` whose gradient w.r.t. ``latents`` is exactly ``gradient``.
+
+    Any tensor works in place of ``latents``: :meth:`SDSGuidance.guide` passes the augmented frames
+    with the SDS gradient pulled back to them."""
     return (latents * gradient.detach()).sum()
 
 
@@ -356,7 +359,7 @@ class SDSGuidance:
         variant: str | None = "auto",
         local_files_only: bool | None = None,
     ) -> "SDSGuidance":
-        """Load the components through :func:`~sketchmotion.guidance.loader.load_text_to_video` and build the guidance."""
+        """Load the components through :func:`~sketchmotion.pretrained.load_text_to_video` and build the guidance."""
         components = load_text_to_video(
             model, device, dtype, revision, variant=variant, local_files_only=local_files_only
         )
@@ -496,7 +499,7 @@ class SDSGuidance:
         if not (augmented.requires_grad and torch.is_grad_enabled()):
             return GuidanceResult(loss=residual.detach(), terms=terms)
         pixel_grad = self.frame_gradient(pixels, posterior, video_latents_to_frames(gradient))
-        surrogate = (augmented * pixel_grad).sum()
+        surrogate = latent_surrogate(augmented, pixel_grad)
         # Value = the monitoring residual; gradient = exactly the SDS gradient w.r.t. the frames.
         loss = surrogate - surrogate.detach() + residual.detach()
         return GuidanceResult(loss=loss, terms=terms)

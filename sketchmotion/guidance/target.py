@@ -27,6 +27,7 @@ import torch
 import torch.nn.functional as F
 
 from ..errors import InputError
+from ..video_io import is_video, read_video_frames
 from .base import GuidanceResult
 
 
@@ -199,18 +200,10 @@ def target_frame_count(path: str | Path) -> int:
         from ..animation import Animation
 
         return Animation.load(path).num_frames
-    if suffix in _VIDEO_SUFFIXES:
-        import imageio.v3 as iio
-
-        try:
-            # decoded, not read from metadata: the ffmpeg plugin reports an unknown MP4 length as inf
-            return int(np.asarray(iio.imread(path, index=None)).shape[0])
-        except Exception as exc:
-            raise InputError(f"cannot read target video {path}: {exc}") from None
+    if is_video(path):
+        # decoded, not read from metadata: the ffmpeg plugin reports an unknown MP4 length as inf
+        return int(read_video_frames(path, "target video").shape[0])
     raise InputError(f"unsupported target {path.name}: use an animation .npz, .gif or .mp4")
-
-
-_VIDEO_SUFFIXES = (".gif", ".mp4", ".webm", ".mov", ".avi")
 
 
 def load_target_frames(path: str | Path, sketch, num_frames: int, size: int, render: Callable[..., torch.Tensor] | None = None) -> torch.Tensor:
@@ -218,8 +211,9 @@ def load_target_frames(path: str | Path, sketch, num_frames: int, size: int, ren
 
     An ``.npz`` animation is rendered with ``render(points (F, P, 2), sketch, size) -> (F, 3, H, W)``
     (the pipeline passes the rasterizer the optimiser uses, so a perfect match gives loss 0; the
-    guidance itself never imports the rasterizer); it must have the sketch's topology. A GIF/MP4 is read, converted to RGB, resized to ``size`` and must have
-    ``num_frames`` frames.
+    guidance itself never imports the rasterizer); it must have the sketch's topology. A GIF/MP4 is
+    decoded by :func:`~sketchmotion.video_io.read_video_frames` (RGB over white), resized to
+    ``size`` and must have ``num_frames`` frames.
     """
     path = Path(path)
     if not path.is_file():
@@ -242,24 +236,11 @@ def load_target_frames(path: str | Path, sketch, num_frames: int, size: int, ren
             raise InputError("an animation target needs a renderer (render=...) to turn its points into frames")
         with torch.no_grad():
             return render(points, sketch, size).float()
-    if suffix in _VIDEO_SUFFIXES:
-        import imageio.v3 as iio
-
-        try:
-            video = iio.imread(path, index=None)
-        except Exception as exc:
-            raise InputError(f"cannot read target video {path}: {exc}") from None
-        video = np.asarray(video)
-        if video.ndim == 3:
-            video = video[..., None]
-        if video.shape[-1] == 1:
-            video = np.repeat(video, 3, axis=-1)
-        if video.shape[-1] == 4:
-            alpha = video[..., 3:].astype(np.float32) / 255.0
-            video = (video[..., :3] * alpha + 255.0 * (1 - alpha)).astype(np.uint8)
+    if is_video(path):
+        video = read_video_frames(path, "target video")  # (N, H, W, 3) uint8 over white
         if video.shape[0] != num_frames:
             raise InputError(f"target video has {video.shape[0]} frames; pass --frames {video.shape[0]}")
-        frames = torch.from_numpy(video[..., :3].astype(np.float32) / 255.0).permute(0, 3, 1, 2)
+        frames = torch.from_numpy(video.astype(np.float32) / 255.0).permute(0, 3, 1, 2)
         if frames.shape[-1] != size or frames.shape[-2] != size:
             frames = F.interpolate(frames, size=(size, size), mode="area" if frames.shape[-1] > size else "bilinear")
         return frames.clamp(0, 1)

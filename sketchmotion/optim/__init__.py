@@ -1,15 +1,30 @@
 """The optimisation stage: configs and presets, the LiveSketch schedule, the loop."""
 
-from .config import PRESETS, OptimConfig, RunConfig, apply_preset, apply_target_defaults
-from .loop import CHECKPOINT_NAME, OptimResult, StepInfo, optimise
+from ..runs.folder import CHECKPOINT_NAME
+from .config import (
+    OPTIMIZERS,
+    PASSES,
+    PRESETS,
+    REGULARIZER_SCHEDULES,
+    OptimConfig,
+    Preset,
+    RunConfig,
+    apply_preset,
+    apply_target_defaults,
+)
+from .loop import OptimResult, StepInfo, optimise
 from .refine import RefinementMLP
 from .schedule import livesketch_lr_factor
 
 __all__ = [
     "CHECKPOINT_NAME",
+    "OPTIMIZERS",
     "OptimConfig",
     "OptimResult",
+    "PASSES",
     "PRESETS",
+    "Preset",
+    "REGULARIZER_SCHEDULES",
     "RefinementMLP",
     "RunConfig",
     "StepInfo",

@@ -7,16 +7,24 @@ warm-up-then-exponential-decay schedule, λ_len 0.1, λ_area 1e-5, λ_arap 0.1.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Mapping
 
 from ..errors import ConfigError
 from ..guidance import GuidanceConfig
 from ..losses import LossConfig
 from ..motion import MotionConfig
+
+PASSES = ("two", "single")
+"""Values of :attr:`OptimConfig.passes`."""
+OPTIMIZERS = ("adam", "tensorwise-adam")
+"""Values of :attr:`OptimConfig.optimizer`."""
+REGULARIZER_SCHEDULES = ("joint", "paper")
+"""Values of :attr:`OptimConfig.regularizer_schedule`."""
 
 
 @dataclass
@@ -85,9 +93,9 @@ class OptimConfig:
             (self.steps >= 0, "steps must be >= 0"),
             (self.num_frames >= 2, "frames must be >= 2"),
             (8 <= self.render_size <= 2048, "size must be between 8 and 2048"),
-            (self.passes in ("two", "single"), "passes must be 'two' or 'single'"),
-            (self.optimizer in ("adam", "tensorwise-adam"), "optimizer must be 'adam' or 'tensorwise-adam'"),
-            (self.regularizer_schedule in ("joint", "paper"), "regularizer schedule must be 'joint' or 'paper'"),
+            (self.passes in PASSES, f"passes must be one of {', '.join(PASSES)}"),
+            (self.optimizer in OPTIMIZERS, f"optimizer must be one of {', '.join(OPTIMIZERS)}"),
+            (self.regularizer_schedule in REGULARIZER_SCHEDULES, f"regularizer schedule must be one of {', '.join(REGULARIZER_SCHEDULES)}"),
             (self.lr_local >= 0 and self.lr_global >= 0, "learning rates must be >= 0"),
             (self.checkpoint_every >= 1, "checkpoint-every must be >= 1"),
             (self.edge_start > 0 and self.edge_end > 0, "edge widths must be > 0"),
@@ -134,21 +142,59 @@ class RunConfig:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "RunConfig":
-        data = dict(data)
-        sub = {
-            "motion": MotionConfig,
-            "losses": LossConfig,
-            "guidance": GuidanceConfig,
-            "optim": OptimConfig,
-        }
+    def from_dict(cls, data: Mapping[str, Any]) -> "RunConfig":
+        """The config of a ``to_dict()`` dict (a saved ``config.json``); keys it leaves out keep their defaults.
+
+        Raises:
+            ConfigError: a key that is not a setting (naming every such key), or a section that is not an object.
+        """
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"a run config must be an object, got {type(data).__name__}")
+        unknown = [key for key in data if key not in _TOP_LEVEL and key not in _SECTIONS]
         kwargs: dict[str, Any] = {}
         for key, value in data.items():
-            if key in sub:
-                kwargs[key] = _build(sub[key], value)
-            elif key in {f.name for f in dataclasses.fields(cls)}:
+            if key in _SECTIONS:
+                if not isinstance(value, Mapping):
+                    raise ConfigError(f"run config section {key!r} must be an object, got {type(value).__name__}")
+                names = _field_names(_SECTIONS[key])
+                unknown += [f"{key}.{name}" for name in value if name not in names]
+                kwargs[key] = _SECTIONS[key](**{name: _from_json(item) for name, item in value.items() if name in names})
+            elif key in _TOP_LEVEL:
                 kwargs[key] = value
+        if unknown:
+            raise ConfigError(f"unknown setting(s) {', '.join(unknown)} (made by another version of sketchmotion?)")
         return cls(**kwargs)
+
+    def with_overrides(self, overrides: Mapping[str, Any] | None = None, /, **settings: Any) -> "RunConfig":
+        """A copy with settings changed, the one way the CLI and ``ablate`` assemble a config.
+
+        ``overrides`` (and keyword ``settings``) map a field name (``sketch``, ``model``, ...) or a
+        dotted section field (``optim.steps``, ``losses.lambda_arap``, ``guidance.t_min``, ...) to
+        its value; a None value keeps the current one. They apply in this order: top-level fields;
+        then ``preset``, whose values (:data:`PRESETS`) the other settings override; then, when a
+        ``target`` is given, :func:`apply_target_defaults` (as ``--target`` does); then the section
+        fields. ``self`` is left unchanged.
+
+        Raises:
+            ConfigError: a name that is not a setting (naming every such name), an unknown preset.
+        """
+        given = {key: value for key, value in {**(overrides or {}), **settings}.items() if value is not None}
+        unknown = [key for key in given if not _is_setting(key)]
+        if unknown:
+            raise ConfigError(f"unknown setting(s) {', '.join(unknown)}")
+        config = copy.deepcopy(self)
+        for key, value in given.items():
+            if "." not in key and key != "preset":
+                setattr(config, key, value)
+        if "preset" in given:
+            apply_preset(config, given["preset"])
+        if given.get("target"):
+            apply_target_defaults(config)
+        for key, value in given.items():
+            if "." in key:
+                section, name = key.split(".", 1)
+                setattr(getattr(config, section), name, _from_json(value))
+        return config
 
     def save(self, path: str | Path) -> None:
         from ..io import atomic_write_text
@@ -157,54 +203,74 @@ class RunConfig:
 
     @classmethod
     def load(cls, path: str | Path) -> "RunConfig":
+        """Read a ``config.json`` (:func:`~sketchmotion.runs.read_config_file`); :class:`ConfigError` naming the file."""
+        from ..runs.folder import read_config_file
+
+        data = read_config_file(path)
         try:
-            return cls.from_dict(json.loads(Path(path).read_text()))
-        except (OSError, json.JSONDecodeError, TypeError) as exc:
+            return cls.from_dict(data)
+        except (ConfigError, TypeError) as exc:
             raise ConfigError(f"cannot read run config {path}: {exc}") from None
 
 
-def _build(cls, value: dict[str, Any]):
-    names = {f.name: f for f in dataclasses.fields(cls)}
-    kwargs = {}
-    for key, item in value.items():
-        if key not in names:
-            continue
-        if isinstance(item, list):
-            item = tuple(item)
-        kwargs[key] = item
-    return cls(**kwargs)
+_SECTIONS: dict[str, type] = {"motion": MotionConfig, "losses": LossConfig, "guidance": GuidanceConfig, "optim": OptimConfig}
+"""The nested settings of a :class:`RunConfig`."""
+_TOP_LEVEL = frozenset(f.name for f in dataclasses.fields(RunConfig)) - set(_SECTIONS)
 
 
-PRESETS: dict[str, str] = {
-    "paper": "full method: LiveSketch SDS + Length-Area + ARAP (paper weights)",
-    "livesketch": "LiveSketch baseline: SDS only, no LA, no ARAP",
-    "no-la": "ablation: SDS + ARAP, without Length-Area",
-    "no-arap": "ablation: SDS + Length-Area, without ARAP",
-    "fast": "quick look: full method, 200 steps, single pass per step",
+def _field_names(cls: type) -> frozenset[str]:
+    return frozenset(f.name for f in dataclasses.fields(cls))
+
+
+def _is_setting(key: str) -> bool:
+    section, _, name = key.partition(".")
+    return name in _field_names(_SECTIONS[section]) if name and section in _SECTIONS else key in _TOP_LEVEL
+
+
+def _from_json(value: Any) -> Any:
+    """JSON arrays become tuples (the tuple-valued settings: Adam's betas, the target's blur levels)."""
+    return tuple(value) if isinstance(value, list) else value
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A named set of settings: what it is, and the values it gives (dotted :class:`RunConfig` fields).
+
+    Every preset sets the three loss weights: the :class:`~sketchmotion.losses.LossConfig`
+    defaults (the paper's) unless ``values`` says otherwise.
+    """
+
+    description: str
+    values: Mapping[str, Any] = field(default_factory=dict)
+
+    def settings(self) -> dict[str, Any]:
+        """Every value the preset sets, the loss weights included."""
+        defaults = LossConfig()
+        weights = {f"losses.{name}": getattr(defaults, name) for name in ("lambda_length", "lambda_area", "lambda_arap")}
+        return {**weights, **self.values}
+
+
+PRESETS: dict[str, Preset] = {
+    "paper": Preset("full method: LiveSketch SDS + Length-Area + ARAP (paper weights)"),
+    "livesketch": Preset(
+        "LiveSketch baseline: SDS only, no LA, no ARAP",
+        {"losses.lambda_length": 0.0, "losses.lambda_area": 0.0, "losses.lambda_arap": 0.0},
+    ),
+    "no-la": Preset("ablation: SDS + ARAP, without Length-Area", {"losses.lambda_length": 0.0, "losses.lambda_area": 0.0}),
+    "no-arap": Preset("ablation: SDS + Length-Area, without ARAP", {"losses.lambda_arap": 0.0}),
+    "fast": Preset("quick look: full method, 200 steps, single pass per step", {"optim.steps": 200, "optim.passes": "single"}),
 }
+"""The named presets of ``--preset``, in the order the CLI lists them."""
 
 
 def apply_preset(config: RunConfig, preset: str) -> RunConfig:
-    """Set the loss weights and schedule of a named preset (see :data:`PRESETS`) on ``config``."""
+    """Set the values of a named preset (see :data:`PRESETS`) on ``config`` and record its name."""
     if preset not in PRESETS:
         raise ConfigError(f"unknown preset {preset!r}; choose one of: {', '.join(PRESETS)}")
     config.preset = preset
-    losses = config.losses
-    defaults = LossConfig()
-    losses.lambda_length, losses.lambda_area, losses.lambda_arap = (
-        defaults.lambda_length,
-        defaults.lambda_area,
-        defaults.lambda_arap,
-    )
-    if preset == "livesketch":
-        losses.lambda_length = losses.lambda_area = losses.lambda_arap = 0.0
-    elif preset == "no-la":
-        losses.lambda_length = losses.lambda_area = 0.0
-    elif preset == "no-arap":
-        losses.lambda_arap = 0.0
-    elif preset == "fast":
-        config.optim.steps = 200
-        config.optim.passes = "single"
+    for key, value in PRESETS[preset].settings().items():
+        section, name = key.split(".", 1)
+        setattr(getattr(config, section), name, value)
     return config
 
 

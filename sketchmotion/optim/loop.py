@@ -12,28 +12,20 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Protocol
+from typing import Callable, Iterable
 
 import torch
 
 from ..conventions import REFERENCE_CANVAS
 from ..errors import NonFiniteLossError
-from ..io import atomic_path
+from ..guidance.base import Guidance
 from ..motion import PathOptimizers
 from ..render import coverage_to_rgb, rasterize
+from ..runs.folder import RunFolder, load_checkpoint, save_checkpoint as write_checkpoint
 from ..svg.sketch import Sketch
 from .config import OptimConfig
 from .refine import RefinementMLP
 from .schedule import livesketch_lr_factor
-
-CHECKPOINT_NAME = "checkpoint.pt"
-
-
-class Guidance(Protocol):
-    """Anything that scores rendered frames: SDS through a text-to-video model, a target video, ..."""
-
-    def __call__(self, frames: torch.Tensor, step: int, *, guidance_scale: float | None = None, generator: torch.Generator | None = None): ...
-
 
 Regularizer = Callable[..., dict]
 """``(points (F, P, 2) canvas px, affine (F, 2, 3) | None) -> {name: weighted scalar}``."""
@@ -146,9 +138,9 @@ def optimise(
     history: list[dict[str, float]] = []
     start_step = 0
 
-    checkpoint_path = Path(run_dir) / CHECKPOINT_NAME if run_dir is not None else None
+    checkpoint_path = RunFolder(run_dir).checkpoint_path if run_dir is not None else None
     if resume and checkpoint_path is not None and checkpoint_path.exists():
-        state = torch.load(checkpoint_path, map_location=device, weights_only=False)
+        state = load_checkpoint(checkpoint_path, map_location=device)
         model.load_state_dict(state["model"])
         opt_local.load_state_dict(state["opt_local"])
         opt_global.load_state_dict(state["opt_global"])
@@ -175,8 +167,7 @@ def optimise(
             "history": history,
             "config": config_dict,
         }
-        with atomic_path(checkpoint_path) as tmp:
-            torch.save(state, tmp)
+        write_checkpoint(checkpoint_path, state)
 
     def render(points: torch.Tensor, edge: float) -> torch.Tensor:
         coverage = rasterize(points, segments, widths, config.render_size, canvas_size=sketch.canvas_size, edge=edge)

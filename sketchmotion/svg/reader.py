@@ -27,59 +27,74 @@ What is skipped, with a warning in ``Sketch.warnings``: ``display:none``, ``visi
 filters, markers and dashes are ignored (the strokes are drawn plain).
 
 Bad input raises :class:`~sketchmotion.errors.SVGError` with a one-line message.
+
+This module walks the tree (``<use>``, nested viewports, styles) and enforces the limits; each
+shape's geometry comes from :mod:`.shapes`, how it is painted from :mod:`.painting`, and the raw
+strokes become the sketch in :mod:`.assemble`.
 """
 
 from __future__ import annotations
 
 import math
 import os
-import re
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 from xml.etree.ElementTree import Element
 
 import numpy as np
-import torch
 
 from ..errors import ConfigError, SVGError
-from .curves import EllipticalArc, cubic_bounds, line_to_cubic, pieces_for_length, subdivide_cubics
+from .assemble import (
+    ARC_TOLERANCE_PX,
+    FILL_OUTLINE_WIDTH_PX,
+    MAX_COORDINATE,
+    DocumentFrame,
+    Notes,
+    RawStroke,
+    assemble_sketch,
+)
 from .document import MAX_FILE_BYTES, parse_svg_root, read_svg_bytes, split_tag
-from .pathdata import PathDataError, Primitive, Subpath, parse_path_data, parse_points
-from .sketch import Sketch, Stroke, StrokeStyle, fit_mapping
+from .painting import paint_shape
+from .shapes import MAX_SEGMENTS, SHAPE_TAGS, check_finite_text, read_length, shape_geometry, translate, viewbox_transform
+from .sketch import Sketch
 from .style import (
     Paint,
     StyleSheet,
     cascade,
+    clamp01,
     is_absolute_length,
     parse_color,
     parse_declarations,
-    parse_length,
     parse_number_list,
-    parse_paint,
+    parse_opacity,
     root_style,
 )
 
+__all__ = [
+    "ARC_TOLERANCE_PX",
+    "DEFAULT_VIEWPORT",
+    "FILL_OUTLINE_WIDTH_PX",
+    "FITS",
+    "MAX_COORDINATE",
+    "MAX_DEPTH",
+    "MAX_ELEMENT_VISITS",
+    "MAX_SEGMENTS",
+    "load_sketch",
+    "sketch_from_svg",
+    "viewbox_transform",
+]
+
 XLINK_HREF = "{http://www.w3.org/1999/xlink}href"
 
-MAX_SEGMENTS = 200_000
-"""More cubic segments than this (after arc splitting and subdivision) are refused."""
-MAX_COORDINATE = 1e9
-"""Source coordinates beyond this magnitude (after transforms) are refused as absurd."""
 MAX_DEPTH = 200
 """Element nesting (``<use>`` included) deeper than this is refused."""
 MAX_ELEMENT_VISITS = 1_000_000
 """Element visits (``<use>`` instances count again) beyond this are refused (``<use>`` bombs)."""
-ARC_TOLERANCE_PX = 0.02
-"""Largest distance (canvas px) between an arc and its cubic pieces."""
-FILL_OUTLINE_WIDTH_PX = 1.0
-"""Stroke width (canvas px) of the outline drawn for a filled shape that has no stroke."""
 DEFAULT_VIEWPORT = (300.0, 150.0)
 """Viewport (px) a browser gives an SVG with neither viewBox nor size; used for ``%`` lengths only."""
 
 _GROUPS = {"g", "a"}
-_SHAPES = {"path", "line", "polyline", "polygon", "rect", "circle", "ellipse"}
 # Not drawn and nothing to report: metadata, paint servers, animation elements, ...
 _SILENT = {
     "title", "desc", "metadata", "style", "script", "linearGradient", "radialGradient", "filter", "font",
@@ -98,10 +113,6 @@ _LEAVES_NOT_DRAWN = {
     "image": "raster images are not strokes",
     "foreignObject": "foreign content is not SVG graphics",
 }
-_LINECAPS = {"butt", "round", "square"}
-_LINEJOINS = {"miter": "miter", "round": "round", "bevel": "bevel", "miter-clip": "miter", "arcs": "miter"}
-_NUMBER_TEXT_RE = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
-_NON_FINITE_WORD_RE = re.compile(r"\b(nan|inf|infinity)\b", re.IGNORECASE)
 
 
 # ------------------------------------------------------------------------------------------ API
@@ -163,7 +174,10 @@ def sketch_from_svg(
     root = parse_svg_root(data, name)
     reader = _DocumentReader(root, name)
     reader.read()
-    return reader.build(int(canvas_size), margin, max_segment_length, source, fit)
+    return assemble_sketch(
+        reader.raws, reader.document_frame(), reader.notes, name=name, canvas_size=int(canvas_size), margin=margin,
+        max_segment_length=max_segment_length, source=source, fit=fit,
+    )
 
 
 # ------------------------------------------------------------------------------------------ file checks
@@ -174,44 +188,6 @@ def _check_options(canvas_size: int, max_segment_length: float | None, margin: f
         raise ConfigError(f"max_segment_length must be a positive number of canvas px, got {max_segment_length!r}")
     if not (0.0 <= margin < 0.5):
         raise ConfigError(f"margin must be in [0, 0.5), got {margin!r}")
-
-
-# ------------------------------------------------------------------------------------------ affine helpers
-def _translate(tx: float, ty: float) -> np.ndarray:
-    matrix = np.eye(3)
-    matrix[0, 2], matrix[1, 2] = tx, ty
-    return matrix
-
-
-def viewbox_transform(
-    view_box: Sequence[float], width: float, height: float, preserve_aspect_ratio: str | None = None
-) -> np.ndarray:
-    """``(3, 3)`` map from a viewBox into a ``width`` x ``height`` viewport (SVG ``preserveAspectRatio``)."""
-    vb_x, vb_y, vb_w, vb_h = view_box
-    scale_x, scale_y = width / vb_w, height / vb_h
-    words = (preserve_aspect_ratio or "xMidYMid meet").split()
-    if words and words[0] == "defer":
-        words = words[1:]
-    align = words[0] if words else "xMidYMid"
-    slice_ = len(words) > 1 and words[1] == "slice"
-    if align != "none":
-        scale_x = scale_y = max(scale_x, scale_y) if slice_ else min(scale_x, scale_y)
-    tx, ty = -vb_x * scale_x, -vb_y * scale_y
-    if align != "none":
-        free_x, free_y = width - vb_w * scale_x, height - vb_h * scale_y
-        tx += {"xMin": 0.0, "xMid": free_x / 2.0, "xMax": free_x}.get(align[:4], free_x / 2.0)
-        ty += {"YMin": 0.0, "YMid": free_y / 2.0, "YMax": free_y}.get(align[4:], free_y / 2.0)
-    matrix = np.diag([scale_x, scale_y, 1.0])
-    matrix[0, 2], matrix[1, 2] = tx, ty
-    return matrix
-
-
-def _check_finite_text(text: str, what: str) -> None:
-    if _NON_FINITE_WORD_RE.search(text):
-        raise SVGError(f"{what} contains NaN or infinite numbers")
-    for number in _NUMBER_TEXT_RE.findall(text):
-        if not math.isfinite(float(number)):
-            raise SVGError(f"{what} has a number too large to represent ({number})")
 
 
 # ------------------------------------------------------------------------------------------ the reader
@@ -225,29 +201,15 @@ class _Context:
     use_chain: tuple[int, ...]  # elements being instanced by <use>, to break cycles
 
 
-@dataclass
-class _RawStroke:
-    segments: list[Primitive]  # local user units
-    matrix: np.ndarray  # (3, 3) local -> root user units
-    closed: bool
-    color: str
-    opacity: float
-    source_width: float | None  # root user units; None: a fill outline (width set after fitting)
-    linecap: str
-    linejoin: str
-    element: str
-    subpath: int
-
-
 class _DocumentReader:
-    """Walks one parsed document and gathers :class:`_RawStroke` records, then builds the sketch."""
+    """Walks one parsed document, enforcing the limits, and gathers :class:`RawStroke` records."""
 
     def __init__(self, root: Element, name: str) -> None:
         self.root = root
         self.name = name
         self.namespace = split_tag(root.tag)[0]
-        self.notes: dict[str, int] = {}
-        self.raws: list[_RawStroke] = []
+        self.notes = Notes()
+        self.raws: list[RawStroke] = []
         self.visits = 0
         self.segment_count = 0
         self.parents: dict[Element, Element] = {}
@@ -262,9 +224,9 @@ class _DocumentReader:
                 self.ids[ident] = parent
             local = self.local(parent)
             if local == "use":
-                href = parent.get("href") or parent.get(XLINK_HREF) or ""
-                if href.startswith("#"):
-                    self.referenced.add(href[1:])
+                reference = _local_reference(parent)
+                if reference is not None:
+                    self.referenced.add(reference)
             elif local == "style" and (parent.get("type") or "text/css").lower() == "text/css":
                 self.sheet.add("".join(parent.itertext()))
         for selector in dict.fromkeys(self.sheet.unsupported):
@@ -275,10 +237,12 @@ class _DocumentReader:
 
     # ---------------------------------------------------------------- small helpers
     def note(self, message: str) -> None:
-        self.notes[message] = self.notes.get(message, 0) + 1
+        self.notes.add(message)
 
-    def warnings(self) -> list[str]:
-        return [message if count == 1 else f"{message} (x{count})" for message, count in self.notes.items()]
+    def referenced_element(self, element: Element) -> Element | None:
+        """The element of this document that ``element``'s ``href="#id"`` names, if any."""
+        reference = _local_reference(element)
+        return self.ids.get(reference) if reference is not None else None
 
     def local(self, element: Element) -> str | None:
         """The element's SVG tag name, or ``None`` for foreign-namespace elements, comments, ..."""
@@ -303,7 +267,7 @@ class _DocumentReader:
         text = element.get("transform")
         if not text or not text.strip():
             return np.eye(3)
-        _check_finite_text(text, f"the transform of <{self.local(element)}>")
+        check_finite_text(text, f"the transform of <{self.local(element)}>")
         from svgpathtools import parse_transform
 
         with warnings.catch_warnings(record=True) as caught:
@@ -314,14 +278,10 @@ class _DocumentReader:
         return np.asarray(matrix, dtype=float)
 
     def length(self, element: Element, attribute: str, reference: float, default: float = 0.0) -> float:
-        text = element.get(attribute)
-        if text is None or not text.strip() or text.strip() == "auto":
-            return default
-        try:
-            return parse_length(text, reference)
-        except ValueError:
-            self.note(f"unreadable {attribute}={text.strip()[:30]!r} on <{self.local(element)}>; used {default:g}")
-            return default
+        value, note = read_length(element.get(attribute), attribute, reference, default, self.local(element))
+        if note:
+            self.note(note)
+        return value
 
     def paint_server(self, ident: str) -> Paint | None:
         """A representative colour of a gradient: its first stop (following ``href`` chains)."""
@@ -337,11 +297,10 @@ class _DocumentReader:
                 opacity = declared.get("stop-opacity", stop.get("stop-opacity", "1"))
                 try:
                     paint = parse_color(color)
-                    return Paint(paint.color, paint.alpha * _clamp01(float(opacity)))
+                    return Paint(paint.color, paint.alpha * clamp01(float(opacity)))
                 except ValueError:
                     return None
-            href = element.get("href") or element.get(XLINK_HREF) or ""
-            element = self.ids.get(href[1:]) if href.startswith("#") else None
+            element = self.referenced_element(element)
         return None
 
     # ---------------------------------------------------------------- traversal
@@ -392,8 +351,7 @@ class _DocumentReader:
             active.add(key)
             total = 1 + sum(expanded(child, depth + 1) for child in element)
             if self.local(element) == "use":
-                href = element.get("href") or element.get(XLINK_HREF) or ""
-                target = self.ids.get(href[1:]) if href.startswith("#") else None
+                target = self.referenced_element(element)
                 if target is not None:
                     total += expanded(target, depth + 1)
             active.discard(key)
@@ -411,7 +369,7 @@ class _DocumentReader:
         text = element.get("viewBox")
         if text is None or not text.strip():
             return None
-        _check_finite_text(text, "the viewBox")
+        check_finite_text(text, "the viewBox")
         try:
             values = parse_number_list(text)
         except ValueError:
@@ -457,7 +415,7 @@ class _DocumentReader:
             self.visit_nested_svg(element, inner)
         elif tag == "use":
             self.visit_use(element, inner)
-        elif tag in _SHAPES:
+        elif tag in SHAPE_TAGS:
             self.draw_shape(element, tag, inner)
         else:
             self.note(f"ignored unknown element <{tag}>")
@@ -474,7 +432,7 @@ class _DocumentReader:
             local = self.local(node)
             if node is not element and local in _CONTAINERS_NOT_DRAWN and tag == "defs":
                 continue  # a clip path inside <defs> is reported where it is used
-            if local in _SHAPES or local == "use":
+            if local in SHAPE_TAGS or local == "use":
                 shapes += 1
             stack.extend(list(node))
         if shapes and not referenced:
@@ -500,7 +458,7 @@ class _DocumentReader:
         if width <= 0 or height <= 0:
             self.note("skipped a nested <svg> of zero size")
             return
-        matrix = context.matrix @ _translate(x, y)
+        matrix = context.matrix @ translate(x, y)
         view_box = self.parse_view_box(element)
         viewport = (width, height)
         if view_box is not None:
@@ -511,7 +469,7 @@ class _DocumentReader:
             self.visit(child, inner)
 
     def visit_use(self, element: Element, context: _Context) -> None:
-        href = (element.get("href") or element.get(XLINK_HREF) or "").strip()
+        href = _href(element).strip()
         if not href:
             self.note("skipped a <use> without href")
             return
@@ -528,7 +486,7 @@ class _DocumentReader:
         width_ref, height_ref = context.viewport
         x = self.length(element, "x", width_ref)
         y = self.length(element, "y", height_ref)
-        matrix = context.matrix @ _translate(x, y)
+        matrix = context.matrix @ translate(x, y)
         chain = context.use_chain + (id(target),)
         target_tag = self.local(target)
         if target_tag == "symbol":
@@ -551,320 +509,57 @@ class _DocumentReader:
         self.visit(target, _Context(matrix, context.style, context.opacity, context.viewport, context.depth + 1, chain))
 
     # ---------------------------------------------------------------- shapes
-    def shape_subpaths(self, element: Element, tag: str, viewport: tuple[float, float]) -> list[Subpath]:
-        """Geometry of one shape in its own user units (no transform applied yet)."""
-        width_ref, height_ref = viewport
-        diagonal_ref = math.hypot(width_ref, height_ref) / math.sqrt(2.0)
-        label = _label(element, tag)
-        if tag == "path":
-            data = element.get("d") or ""
-            remaining = MAX_SEGMENTS - self.segment_count
-            try:
-                return parse_path_data(data, max_segments=remaining)
-            except PathDataError as exc:
-                self.note(f"<{label}>: bad path data ({exc}); drawn up to the error")
-                return exc.subpaths
-            except SVGError as exc:
-                raise SVGError(f"{self.name}: <{label}>: {exc}") from None
-        if tag == "line":
-            for attribute in ("x1", "y1", "x2", "y2"):
-                _check_finite_text(element.get(attribute) or "", f"<{label}> {attribute}")
-            start = np.array([self.length(element, "x1", width_ref), self.length(element, "y1", height_ref)])
-            end = np.array([self.length(element, "x2", width_ref), self.length(element, "y2", height_ref)])
-            return [Subpath(start, [line_to_cubic(start, end)], False)]
-        if tag in ("polyline", "polygon"):
-            try:
-                points = parse_points(element.get("points") or "")
-            except SVGError as exc:
-                raise SVGError(f"{self.name}: <{label}>: {exc}") from None
-            if points.shape[0] > MAX_SEGMENTS - self.segment_count + 1:
-                raise SVGError(f"{self.name} has more than {MAX_SEGMENTS} segments; refused")
-            if points.shape[0] < 2:
-                if points.shape[0] == 1 or (element.get("points") or "").strip():
-                    self.note(f"skipped <{tag}> with fewer than two points")
-                return []
-            segments: list[Primitive] = [line_to_cubic(points[k], points[k + 1]) for k in range(points.shape[0] - 1)]
-            closed = tag == "polygon"
-            if closed and not np.array_equal(points[-1], points[0]):
-                segments.append(line_to_cubic(points[-1], points[0]))
-            return [Subpath(points[0].copy(), segments, closed)]
-        for attribute in ("x", "y", "width", "height", "rx", "ry", "r", "cx", "cy"):
-            _check_finite_text(element.get(attribute) or "", f"<{label}> {attribute}")
-        if tag == "rect":
-            x = self.length(element, "x", width_ref)
-            y = self.length(element, "y", height_ref)
-            width = self.length(element, "width", width_ref)
-            height = self.length(element, "height", height_ref)
-            if width <= 0 or height <= 0:
-                self.note("skipped <rect> of zero width or height")
-                return []
-            rx = self.length(element, "rx", width_ref, -1.0)
-            ry = self.length(element, "ry", height_ref, -1.0)
-            if rx < 0 and ry < 0:
-                rx = ry = 0.0
-            elif rx < 0:
-                rx = ry
-            elif ry < 0:
-                ry = rx
-            return [_rect_subpath(x, y, width, height, min(rx, width / 2.0), min(ry, height / 2.0))]
-        if tag == "circle":
-            radius = self.length(element, "r", diagonal_ref)
-            center = (self.length(element, "cx", width_ref), self.length(element, "cy", height_ref))
-            if radius <= 0:
-                self.note("skipped <circle> of zero radius")
-                return []
-            return [_ellipse_subpath(center, radius, radius)]
-        if tag == "ellipse":
-            rx = self.length(element, "rx", width_ref, -1.0)
-            ry = self.length(element, "ry", height_ref, -1.0)
-            rx, ry = (ry if rx < 0 else rx), (rx if ry < 0 else ry)
-            center = (self.length(element, "cx", width_ref), self.length(element, "cy", height_ref))
-            if rx <= 0 or ry <= 0:
-                self.note("skipped <ellipse> of zero radius")
-                return []
-            return [_ellipse_subpath(center, rx, ry)]
-        return []
-
     def draw_shape(self, element: Element, tag: str, context: _Context) -> None:
         style = context.style
-        subpaths = [sub for sub in self.shape_subpaths(element, tag, context.viewport) if sub.segments]
+        label = _label(element, tag)
+        geometry = shape_geometry(
+            tag, element.attrib, context.viewport, label=label, document=self.name, budget=MAX_SEGMENTS - self.segment_count
+        )
+        for note in geometry.notes:
+            self.note(note)
+        subpaths = [sub for sub in geometry.subpaths if sub.segments]
         if not subpaths:
             return
-        if style["visibility"].strip() in ("hidden", "collapse"):
-            self.note(f"skipped <{tag}> hidden by visibility:{style['visibility'].strip()}")
+        painting, notes = paint_shape(
+            tag, style, subpaths, context.viewport, context.matrix, context.opacity, self.paint_server, self.root_width_scale
+        )
+        for note in notes:
+            self.note(note)
+        if painting is None:
             return
-        stroke, stroke_note = parse_paint(style["stroke"], style["color"], self.paint_server)
-        fill, fill_note = parse_paint(style["fill"], style["color"], self.paint_server)
-        diagonal_ref = math.hypot(*context.viewport) / math.sqrt(2.0)
-        try:
-            stroke_width = parse_length(style["stroke-width"], diagonal_ref)
-        except ValueError:
-            self.note(f"unreadable stroke-width {style['stroke-width'][:30]!r}; used 1")
-            stroke_width = 1.0
-        if stroke_width < 0:
-            self.note(f"negative stroke-width {style['stroke-width'][:30]!r}; used 1")
-            stroke_width = 1.0
-        stroke_alpha = _number(style["stroke-opacity"], 1.0) * (stroke.alpha if stroke else 0.0)
-        fill_alpha = _number(style["fill-opacity"], 1.0) * (fill.alpha if fill else 0.0)
-        has_stroke = stroke is not None and stroke_width > 0
-        has_fill = fill is not None and fill_alpha > 0 and tag != "line"
-        linear = context.matrix[:2, :2]
-        area_scale = abs(float(np.linalg.det(linear)))
-        if not area_scale > 1e-300:
-            self.note(f"skipped <{tag}> with a degenerate (zero-scale) transform")
-            return
-        if has_stroke:
-            color, alpha = stroke.color, stroke_alpha * context.opacity
-            if style["vector-effect"].strip() == "non-scaling-stroke":
-                source_width = stroke_width / math.sqrt(abs(float(np.linalg.det(self._root_viewport_scale()))))
-            else:
-                source_width = stroke_width * math.sqrt(area_scale)
-            linecap = style["stroke-linecap"].strip()
-            linecap = linecap if linecap in _LINECAPS else "butt"
-            linejoin = _LINEJOINS.get(style["stroke-linejoin"].strip(), "miter")
-            if has_fill:
-                self.note("fill ignored: shapes with both fill and stroke are drawn as their strokes only")
-            if stroke_note:
-                self.note(stroke_note)
-            if style["stroke-dasharray"].strip() not in ("none", "", "0"):
-                self.note("stroke-dasharray ignored: dashed strokes are drawn solid")
-        elif has_fill and any(_encloses_area(sub) for sub in subpaths):
-            if _near_white(fill.color):
-                # A white fill is a background or a highlight: as an outline it would be invisible
-                # on white, yet it would count in the fitted bounds and be drawn as ink by the rasterizer.
-                self.note(f"skipped white-filled <{tag}> without stroke (a background or highlight)")
-                return
-            subpaths = [sub for sub in subpaths if _encloses_area(sub)]
-            color, alpha = fill.color, fill_alpha * context.opacity
-            source_width = None
-            linecap = linejoin = "round"
-            self.note(f"filled shape without stroke drawn as a {FILL_OUTLINE_WIDTH_PX:g} px outline in its fill colour")
-            if fill_note:
-                self.note(fill_note)
-        else:
-            self.note(f"skipped <{tag}> with neither stroke nor fill")
-            return
-        if alpha <= 0:
-            self.note(f"skipped fully transparent <{tag}>")
-            return
-        if any(style[name].strip() != "none" for name in ("marker-start", "marker-mid", "marker-end")):
-            self.note("markers are not drawn")
-        label = _label(element, tag)
-        for subpath_idx, subpath in enumerate(subpaths):
+        for subpath_idx, subpath in enumerate(painting.subpaths):
             self.segment_count += len(subpath.segments)
             if self.segment_count > MAX_SEGMENTS:
                 raise SVGError(f"{self.name} has more than {MAX_SEGMENTS} segments; refused")
             self.raws.append(
-                _RawStroke(
-                    subpath.segments, context.matrix, subpath.closed, color, min(alpha, 1.0), source_width,
-                    linecap, linejoin, label, subpath_idx,
+                RawStroke(
+                    subpath.segments, context.matrix, subpath.closed, painting.color, min(painting.alpha, 1.0),
+                    painting.source_width, painting.linecap, painting.linejoin, label, subpath_idx,
                 )
             )
 
-    def _root_viewport_scale(self) -> np.ndarray:
+    def root_width_scale(self) -> float:
+        """Viewport px per root user unit (``sqrt|det|`` of the root's viewBox scale; 1 without one)."""
+        scale = np.eye(2)
         if self.view_box is not None and self.width_px and self.height_px:
-            return viewbox_transform(self.view_box, self.width_px, self.height_px, self.root.get("preserveAspectRatio"))[:2, :2]
-        return np.eye(2)
+            scale = viewbox_transform(self.view_box, self.width_px, self.height_px, self.root.get("preserveAspectRatio"))[:2, :2]
+        return math.sqrt(abs(float(np.linalg.det(scale))))
 
-    # ---------------------------------------------------------------- building the sketch
-    def build(self, canvas_size: int, margin: float, max_segment_length: float | None, source: str | None, fit: str = "content") -> Sketch:
-        if not self.raws:
-            notes = self.warnings()
-            detail = f" ({'; '.join(notes[:3])}{'; …' if len(notes) > 3 else ''})" if notes else ""
-            raise SVGError(f"no drawable strokes in {self.name}{detail}")
-        coarse = [_stroke_cubics(raw, None) for raw in self.raws]
-        everything = np.concatenate(coarse)
-        if not np.all(np.isfinite(everything)):
-            raise SVGError(f"{self.name}: transformed coordinates overflow to infinity")
-        largest = float(np.abs(everything).max())
-        if largest > MAX_COORDINATE:
-            raise SVGError(f"{self.name} has absurdly large coordinates (up to {largest:.3g}; the limit is {MAX_COORDINATE:.0e})")
-        bounds = cubic_bounds(everything)
-        widths = [raw.source_width for raw in self.raws if raw.source_width is not None]
-        view_box, width_attr, height_attr = self.document_frame(bounds, max(widths, default=0.0))
-        if fit == "viewbox":
-            vx, vy, vw, vh = view_box
-            frame = (vx, vy, vx + vw, vy + vh)
-            mapping = fit_mapping(frame, canvas_size, 0.0, view_box, width_attr, height_attr)
-            if min(bounds[0] - frame[0], bounds[1] - frame[1], frame[2] - bounds[2], frame[3] - bounds[3]) < -1e-9:
-                self.note("part of the drawing lies outside its viewBox and is off the canvas (use --fit content to fit the drawing)")
-        else:
-            mapping = fit_mapping(bounds, canvas_size, margin, view_box, width_attr, height_attr)
-        offset = np.array([mapping.offset_x, mapping.offset_y])
-        stroke_ctrl = [_stroke_cubics(raw, mapping.scale) * mapping.scale + offset for raw in self.raws]
-        if max_segment_length is not None:
-            estimate = sum(int(pieces_for_length(ctrl, max_segment_length).sum()) for ctrl in stroke_ctrl)
-            if estimate > MAX_SEGMENTS:
-                raise ConfigError(
-                    f"max_segment_length={max_segment_length:g} px would make about {estimate} segments "
-                    f"(the limit is {MAX_SEGMENTS}); use a larger value"
-                )
-            stroke_ctrl = [subdivide_cubics(ctrl, max_segment_length) for ctrl in stroke_ctrl]
-        total = sum(ctrl.shape[0] for ctrl in stroke_ctrl)
-        if total > MAX_SEGMENTS:
-            raise SVGError(f"{self.name} has {total} segments after splitting arcs (the limit is {MAX_SEGMENTS}); refused")
-        point_blocks: list[np.ndarray] = []
-        row_blocks: list[np.ndarray] = []
-        strokes: list[Stroke] = []
-        base = 0
-        segment_start = 0
-        for raw, ctrl in zip(self.raws, stroke_ctrl, strict=True):
-            num_segments = ctrl.shape[0]
-            points = np.concatenate([ctrl[:1, 0], ctrl[:, 1:].reshape(-1, 2)])  # (3n + 1, 2): joints once
-            rows = base + 3 * np.arange(num_segments)[:, None] + np.arange(4)[None, :]
-            if raw.closed:
-                points = points[:-1]
-                rows[-1, 3] = base
-            if raw.source_width is None:
-                width = FILL_OUTLINE_WIDTH_PX
-                source_width = width / mapping.scale
-            else:
-                source_width = raw.source_width
-                width = source_width * mapping.scale
-            style = StrokeStyle(raw.color, float(width), float(source_width), float(raw.opacity), raw.linecap, raw.linejoin)
-            strokes.append(Stroke(segment_start, num_segments, raw.closed, style, raw.element, raw.subpath))
-            segment_start += num_segments
-            point_blocks.append(points)
-            row_blocks.append(rows)
-            base += points.shape[0]
-        points = torch.from_numpy(np.concatenate(point_blocks)).to(torch.float32)
-        segments = torch.from_numpy(np.concatenate(row_blocks)).to(torch.long)
-        return Sketch(points, segments, strokes, canvas_size, mapping, self.warnings(), source)
-
-    def document_frame(
-        self, bounds: tuple[float, float, float, float], max_width: float
-    ) -> tuple[tuple[float, float, float, float], str | None, str | None]:
-        """``(viewBox, width, height)`` to write results back with (see :class:`CanvasMapping`).
-
-        The input's viewBox when it has one; else its absolute size from the origin; else (no
-        size at all) a frame around the drawing. ``width``/``height`` as written when they are
-        absolute lengths (``em`` converted to px, ``%`` dropped).
-        """
-        width_attr = self._size_attribute("width", self.width_px)
-        height_attr = self._size_attribute("height", self.height_px)
-        if self.view_box is not None:
-            return self.view_box, width_attr, height_attr
-        if self.width_px and self.height_px:
-            return (0.0, 0.0, self.width_px, self.height_px), width_attr, height_attr
-        min_x, min_y, max_x, max_y = bounds
-        pad = max_width / 2.0 + 0.05 * max(max_x - min_x, max_y - min_y, 1e-9)
-        return (min_x - pad, min_y - pad, max_x - min_x + 2 * pad, max_y - min_y + 2 * pad), None, None
-
-    def _size_attribute(self, name: str, pixels: float | None) -> str | None:
-        text = (self.root.get(name) or "").strip()
-        if pixels is None or not text:
-            return None
-        if text.endswith(("em", "ex")):
-            return f"{pixels:g}"
-        return text
+    def document_frame(self) -> DocumentFrame:
+        """The root's frame as read (call after :meth:`read`)."""
+        return DocumentFrame(self.view_box, self.width_px, self.height_px, self.root.get("width") or "", self.root.get("height") or "")
 
 
-# ------------------------------------------------------------------------------------------ geometry helpers
-def _stroke_cubics(raw: _RawStroke, units_to_px: float | None) -> np.ndarray:
-    """``(n, 4, 2)`` cubics of one stroke in root user units.
-
-    Arcs are split into quarter turns when ``units_to_px`` is ``None`` (for the bounds), else into
-    enough pieces to stay within :data:`ARC_TOLERANCE_PX` once scaled by ``units_to_px``.
-    """
-    linear, shift = raw.matrix[:2, :2], raw.matrix[:2, 2]
-    pieces = []
-    for segment in raw.segments:
-        if isinstance(segment, EllipticalArc):
-            count = None if units_to_px is None else segment.pieces_needed(linear, units_to_px, ARC_TOLERANCE_PX)
-            pieces.append(segment.to_cubics(count))
-        else:
-            pieces.append(segment[None])
-    ctrl = np.concatenate(pieces)
-    return ctrl @ linear.T + shift
+# ------------------------------------------------------------------------------------------ small helpers
+def _href(element: Element) -> str:
+    """The element's ``href`` (SVG 2) or ``xlink:href`` as written, "" when it has neither."""
+    return element.get("href") or element.get(XLINK_HREF) or ""
 
 
-def _rect_subpath(x: float, y: float, width: float, height: float, rx: float, ry: float) -> Subpath:
-    """A rectangle from its top-left corner clockwise (on screen), corners as quarter arcs."""
-    if rx <= 0 or ry <= 0:
-        corners = [np.array(p, float) for p in ((x, y), (x + width, y), (x + width, y + height), (x, y + height))]
-        segments: list[Primitive] = [line_to_cubic(corners[k], corners[(k + 1) % 4]) for k in range(4)]
-        return Subpath(corners[0], segments, True)
-    right, bottom = x + width, y + height
-    # (line start, line end, arc centre, arc start angle in quarter turns) per side, clockwise
-    points = [
-        ((x + rx, y), (right - rx, y), (right - rx, y + ry), -1, (right, y + ry)),
-        ((right, y + ry), (right, bottom - ry), (right - rx, bottom - ry), 0, (right - rx, bottom)),
-        ((right - rx, bottom), (x + rx, bottom), (x + rx, bottom - ry), 1, (x, bottom - ry)),
-        ((x, bottom - ry), (x, y + ry), (x + rx, y + ry), 2, (x + rx, y)),
-    ]
-    segments = []
-    for line_start, line_end, center, quarter, arc_end in points:
-        if line_start != line_end:
-            segments.append(line_to_cubic(np.array(line_start), np.array(line_end)))
-        segments.append(EllipticalArc(center, (rx, ry), 0.0, quarter * math.pi / 2.0, math.pi / 2.0, line_end, arc_end))
-    return Subpath(np.array([x + rx, y], float), segments, True)
-
-
-def _ellipse_subpath(center: tuple[float, float], rx: float, ry: float) -> Subpath:
-    """A full ellipse from its rightmost point, clockwise on screen, as four quarter arcs."""
-    cx, cy = center
-    quarter_points = [(cx + rx, cy), (cx, cy + ry), (cx - rx, cy), (cx, cy - ry)]
-    segments: list[Primitive] = [
-        EllipticalArc((cx, cy), (rx, ry), 0.0, k * math.pi / 2.0, math.pi / 2.0, quarter_points[k], quarter_points[(k + 1) % 4])
-        for k in range(4)
-    ]
-    return Subpath(np.array(quarter_points[0], float), segments, True)
-
-
-def _encloses_area(subpath: Subpath) -> bool:
-    """Whether filling the subpath paints anything: its control points are not all on one line."""
-    points = [subpath.start[None]]
-    for segment in subpath.segments:
-        points.append(segment.to_cubics().reshape(-1, 2) if isinstance(segment, EllipticalArc) else segment)
-    cloud = np.concatenate(points)
-    cloud = cloud - cloud.mean(axis=0)
-    singular = np.linalg.svd(cloud, compute_uv=False)
-    return bool(singular.shape[0] > 1 and singular[1] > 1e-9 * max(singular[0], 1e-300))
-
-
-def _near_white(color: str) -> bool:
-    """``#rrggbb`` with every channel at least 240 of 255."""
-    return all(int(color[k : k + 2], 16) >= 240 for k in (1, 3, 5))
+def _local_reference(element: Element) -> str | None:
+    """The id that the element's ``href="#id"`` names; None without a same-document reference."""
+    href = _href(element)
+    return href[1:] if href.startswith("#") else None
 
 
 def _label(element: Element, tag: str) -> str:
@@ -872,18 +567,5 @@ def _label(element: Element, tag: str) -> str:
     return f"{tag}#{ident}" if ident else tag
 
 
-def _clamp01(value: float) -> float:
-    return min(max(value, 0.0), 1.0) if math.isfinite(value) else 1.0
-
-
-def _number(text: str, default: float) -> float:
-    text = text.strip()
-    try:
-        value = float(text[:-1]) / 100.0 if text.endswith("%") else float(text)
-    except ValueError:
-        return default
-    return _clamp01(value)
-
-
 def _opacity(style: dict[str, str]) -> float:
-    return _number(style["opacity"], 1.0)
+    return parse_opacity(style["opacity"], 1.0)

@@ -139,6 +139,21 @@ def _alpha(text: str) -> float:
     return min(max(value, 0.0), 1.0)
 
 
+def clamp01(value: float) -> float:
+    """``value`` clamped to [0, 1]; NaN and infinities give 1."""
+    return min(max(value, 0.0), 1.0) if math.isfinite(value) else 1.0
+
+
+def parse_opacity(text: str, default: float = 1.0) -> float:
+    """An opacity (``0.5`` or ``50%``) clamped to [0, 1]; ``default`` when unreadable."""
+    text = text.strip()
+    try:
+        value = float(text[:-1]) / 100.0 if text.endswith("%") else float(text)
+    except ValueError:
+        return default
+    return clamp01(value)
+
+
 def parse_color(text: str) -> Paint:
     """A CSS colour -> :class:`Paint`. Named colours, ``#rgb[a]``, ``#rrggbb[aa]``, ``rgb[a]()``, ``hsl[a]()``.
 

@@ -1,29 +1,24 @@
-"""Pictures of a run: loss terms over steps (``losses.png``), per-frame motion metrics (``motion.png``).
+"""The report of a run: loss terms over steps (``losses.png``), per-frame motion metrics
+(``motion.png``) and the filmstrip, drawn from a run folder.
 
+A run report, not an export format: it reads the run folder (:class:`~.folder.RunFolder`) and the
+motion metrics (:mod:`sketchmotion.evaluation`), so it sits above the writers and the evaluation.
 matplotlib is imported lazily and used without pyplot (a ``Figure`` on an Agg canvas), so plotting
 never changes the backend or global state of a program that imports sketchmotion.
-:func:`write_run_pictures` writes both plus the filmstrip into a run folder. Every file is written
-atomically.
+:func:`write_run_pictures` writes all three into a run folder. Every file is written atomically.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
 from typing import Any, Sequence
 
 from ..animation import Animation
-from ..errors import AnimationFileError, InputError, MissingDependencyError
+from ..errors import InputError, MissingDependencyError
 from ..io import atomic_path
-
-ANIMATION_FILE = "animation.npz"
-HISTORY_FILE = "history.json"
-CONFIG_FILE = "config.json"
-LOSSES_PICTURE = "losses.png"
-MOTION_PICTURE = "motion.png"
-FILMSTRIP_PICTURE = "filmstrip.png"
+from .folder import FILMSTRIP_PICTURE, LOSSES_PICTURE, MOTION_PICTURE, RunFolder
 
 NOT_PLOTTED = ("step", "t")
 """History columns that are not loss terms: the step counter and the sampled diffusion timestep."""
@@ -186,33 +181,6 @@ def plot_motion(animation: Animation, path: str | os.PathLike, title: str | None
     return _save(motion_figure(animation, title), path)
 
 
-def read_history(path: str | os.PathLike) -> list[dict[str, Any]]:
-    """The rows of a ``history.json`` (a JSON list of dicts).
-
-    Raises:
-        AnimationFileError: the file is not such a list.
-    """
-    path = Path(path)
-    try:
-        rows = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise AnimationFileError(f"cannot read the loss history {path} ({exc.__class__.__name__})") from None
-    if not isinstance(rows, list) or not all(isinstance(row, dict) for row in rows):
-        raise AnimationFileError(f"{path} is not a loss history (a JSON list of objects)")
-    return rows
-
-
-def _run_title(run_dir: Path, animation: Animation) -> str | None:
-    prompt = animation.metadata.get("prompt")
-    config_path = run_dir / CONFIG_FILE
-    if not prompt and config_path.is_file():
-        try:
-            prompt = json.loads(config_path.read_text(encoding="utf-8")).get("prompt")
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
-            prompt = None
-    return f"“{prompt}”" if prompt else None
-
-
 def write_run_pictures(run_dir: str | os.PathLike, *, size: int = 256, filmstrip_frames: int = 8) -> list[Path]:
     """Write ``losses.png``, ``motion.png`` and ``filmstrip.png`` into a run folder.
 
@@ -227,21 +195,17 @@ def write_run_pictures(run_dir: str | os.PathLike, *, size: int = 256, filmstrip
     Raises:
         AnimationFileError: no readable ``animation.npz`` or a malformed ``history.json``.
     """
-    from .registry import write_outputs
+    from ..writers import write_outputs
 
-    run_dir = Path(run_dir)
-    animation_path = run_dir / ANIMATION_FILE
-    if not animation_path.is_file():
-        raise AnimationFileError(f"{run_dir} has no {ANIMATION_FILE} (not a run folder)")
-    animation = Animation.load(animation_path)
-    title = _run_title(run_dir, animation)
+    folder = RunFolder(run_dir)
+    animation = folder.animation()
+    prompt = folder.prompt(animation)
+    title = f"“{prompt}”" if prompt else None
     written: list[Path] = []
-    history_path = run_dir / HISTORY_FILE
-    if history_path.is_file():
-        history = read_history(history_path)
-        if loss_series(history):
-            written.append(plot_losses(history, run_dir / LOSSES_PICTURE, title))
+    history = folder.history()
+    if loss_series(history):
+        written.append(plot_losses(history, folder.picture_path(LOSSES_PICTURE), title))
     if animation.num_frames > 1:
-        written.append(plot_motion(animation, run_dir / MOTION_PICTURE, title))
-    written += write_outputs(animation, [run_dir / FILMSTRIP_PICTURE], size=size, filmstrip_frames=filmstrip_frames)
+        written.append(plot_motion(animation, folder.picture_path(MOTION_PICTURE), title))
+    written += write_outputs(animation, [folder.picture_path(FILMSTRIP_PICTURE)], size=size, filmstrip_frames=filmstrip_frames)
     return written

@@ -1,0 +1,54 @@
+"""Reading one part of a resolved model folder: the only place of sketchmotion that calls ``from_pretrained``.
+
+diffusers and transformers are imported here, on first use, never when sketchmotion is imported.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+from typing import Any
+
+import torch
+
+from ..errors import MissingDependencyError, ModelNotFoundError
+from .environment import quiet_progress_bars
+from .source import ModelSource
+
+
+def require(module: str) -> Any:
+    """Import ``module`` (diffusers, transformers), or say that sketchmotion must be reinstalled."""
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        raise MissingDependencyError(
+            f"{module} is not installed (needed to load pretrained models); reinstall sketchmotion (pip install -e .)"
+        ) from exc
+
+
+def diffusers_kwargs() -> dict[str, Any]:
+    """Extra ``from_pretrained`` arguments of the diffusers models."""
+    # Without accelerate diffusers warns and falls back to low_cpu_mem_usage=False; say it up front.
+    return {} if importlib.util.find_spec("accelerate") is not None else {"low_cpu_mem_usage": False}
+
+
+def load_part(source: ModelSource, part: str, loader: Any, **kwargs: Any) -> Any:
+    """``loader.from_pretrained`` on one part of a resolved folder, never touching the network."""
+    subfolder = source.layout.part(part).subfolder
+    if subfolder:
+        kwargs["subfolder"] = subfolder
+    try:
+        with quiet_progress_bars():
+            return loader.from_pretrained(str(source.path), local_files_only=True, **kwargs)
+    except (OSError, ValueError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ModelNotFoundError(
+            f"could not load {part} of {source.layout.kind} {source.model_id} from {source.path}: {first}"
+        ) from exc
+
+
+def freeze(module: Any, device: torch.device) -> Any:
+    """``module`` without gradients, in eval mode, on ``device``."""
+    module.requires_grad_(False)
+    module.eval()
+    return module.to(device)

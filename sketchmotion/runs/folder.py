@@ -1,0 +1,242 @@
+"""The run folder: the file names ``animate`` writes and everything that reads them back.
+
+A run folder holds::
+
+    config.json      the resolved RunConfig (read by resume, eval, ablate, inspect)
+    checkpoint.pt    the optimisation state (every checkpoint_every steps and at the end)
+    animation.npz    the result (re-exportable with ``sketchmotion export``)
+    history.json     the loss terms of every step
+    losses.png, motion.png, filmstrip.png    the run's pictures (:mod:`.report`)
+    eval.json, animation.svg                 written by ``ablate``: the cached scores, a preview
+
+This module is the only place those names are written. It sits low (it needs the animation file
+format, not the optimiser): the loop, the evaluation and the pipeline all read a run through it.
+``config.json`` is read here as a JSON object (:func:`read_config_file`);
+:meth:`~sketchmotion.optim.RunConfig.load` builds the typed config from that object.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from enum import Enum
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from ..animation import Animation
+from ..errors import AnimationFileError, ConfigError, InputError
+from ..io import atomic_path, atomic_write_text
+
+CONFIG_NAME = "config.json"
+CHECKPOINT_NAME = "checkpoint.pt"
+ANIMATION_NAME = "animation.npz"
+HISTORY_NAME = "history.json"
+EVAL_NAME = "eval.json"
+"""``ablate``'s cached evaluation of the run (with what it was computed from)."""
+PREVIEW_NAME = "animation.svg"
+"""``ablate``'s animated-SVG preview of the run."""
+LOSSES_PICTURE = "losses.png"
+MOTION_PICTURE = "motion.png"
+FILMSTRIP_PICTURE = "filmstrip.png"
+RUN_PICTURES = (LOSSES_PICTURE, MOTION_PICTURE, FILMSTRIP_PICTURE)
+
+_RESULTS = (ANIMATION_NAME, CHECKPOINT_NAME, HISTORY_NAME, EVAL_NAME, PREVIEW_NAME)
+"""What a run made with one configuration leaves that another must not resume or reuse."""
+
+_NOT_IDENTITY = (("device",), ("motion", "seed"))
+"""Config fields that do not change a run's result: where it ran, and ``motion.seed`` (a run's
+network is built with ``optim.seed``)."""
+
+
+class RunStatus(str, Enum):
+    """How a run is (or was) done: from scratch, from its checkpoint, or not at all (finished earlier).
+
+    The values are the words ``ablate`` writes into ``results.jsonl``.
+    """
+
+    ANIMATED = "animated"
+    RESUMED = "resumed"
+    SKIPPED = "skipped"
+
+
+def read_config_file(path: str | os.PathLike) -> dict[str, Any]:
+    """The JSON object of a ``config.json``; :class:`ConfigError` when it is unreadable or not an object."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ConfigError(f"cannot read run config {path}: {exc}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"cannot read run config {path}: not a JSON object")
+    return data
+
+
+def read_history_file(path: str | os.PathLike) -> list[dict[str, Any]]:
+    """The rows of a ``history.json`` (a JSON list of dicts); :class:`AnimationFileError` otherwise."""
+    path = Path(path)
+    try:
+        rows = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise AnimationFileError(f"cannot read the loss history {path} ({exc.__class__.__name__})") from None
+    if not isinstance(rows, list) or not all(isinstance(row, dict) for row in rows):
+        raise AnimationFileError(f"{path} is not a loss history (a JSON list of objects)")
+    return rows
+
+
+def comparable_config(config: Mapping[str, Any] | None) -> Any:
+    """A config dict as JSON holds it, without the fields that do not change the result (None if not a dict)."""
+    if not isinstance(config, Mapping):
+        return None
+    data = json.loads(json.dumps(config))
+    for path in _NOT_IDENTITY:
+        section = data
+        for key in path[:-1]:
+            section = section.get(key) if isinstance(section, dict) else None
+        if isinstance(section, dict):
+            section.pop(path[-1], None)
+    return data
+
+
+def load_checkpoint(path: str | os.PathLike, map_location: Any = None) -> dict[str, Any]:
+    """The state dict of a ``checkpoint.pt`` (written by :func:`save_checkpoint`)."""
+    import torch
+
+    return torch.load(Path(path), map_location=map_location, weights_only=False)
+
+
+def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any]) -> None:
+    """Write a checkpoint atomically (a Ctrl-C while saving leaves the previous one)."""
+    import torch
+
+    with atomic_path(path) as tmp:
+        torch.save(dict(state), tmp)
+
+
+class RunFolder:
+    """A run folder's paths and readers (the folder need not exist yet)."""
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+
+    def __repr__(self) -> str:
+        return f"RunFolder({str(self.path)!r})"
+
+    # ---- paths
+    @property
+    def config_path(self) -> Path:
+        return self.path / CONFIG_NAME
+
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.path / CHECKPOINT_NAME
+
+    @property
+    def animation_path(self) -> Path:
+        return self.path / ANIMATION_NAME
+
+    @property
+    def history_path(self) -> Path:
+        return self.path / HISTORY_NAME
+
+    @property
+    def eval_path(self) -> Path:
+        return self.path / EVAL_NAME
+
+    @property
+    def preview_path(self) -> Path:
+        return self.path / PREVIEW_NAME
+
+    def picture_path(self, name: str) -> Path:
+        """The path of one of :data:`RUN_PICTURES`."""
+        if name not in RUN_PICTURES:
+            raise ValueError(f"not a run picture: {name!r}")
+        return self.path / name
+
+    def pictures(self) -> list[Path]:
+        """The run's pictures that exist, in :data:`RUN_PICTURES` order."""
+        return [self.path / name for name in RUN_PICTURES if (self.path / name).is_file()]
+
+    # ---- what is there
+    def has_config(self) -> bool:
+        return self.config_path.is_file()
+
+    def has_checkpoint(self) -> bool:
+        return self.checkpoint_path.is_file()
+
+    def has_animation(self) -> bool:
+        return self.animation_path.is_file()
+
+    # ---- reading
+    def require_config(self) -> Path:
+        """The path of ``config.json``; :class:`InputError` when the folder has none (not a run folder)."""
+        if not self.has_config():
+            raise InputError(f"{self.path} is not a run folder (no {CONFIG_NAME})")
+        return self.config_path
+
+    def config_data(self) -> dict[str, Any]:
+        """The saved ``config.json`` as a dict (see :func:`read_config_file`); :class:`InputError` without one."""
+        return read_config_file(self.require_config())
+
+    def saved_config_data(self) -> dict[str, Any] | None:
+        """``config.json`` as a dict, or None when it is missing or unreadable."""
+        if not self.has_config():
+            return None
+        try:
+            return read_config_file(self.config_path)
+        except ConfigError:
+            return None
+
+    def require_animation(self, hint: str = "") -> Path:
+        """The path of ``animation.npz``; :class:`AnimationFileError` (naming a checkpoint, ``hint``) without one."""
+        if self.has_animation():
+            return self.animation_path
+        unfinished = " (it has a checkpoint: finish it with `sketchmotion animate --resume`)" if self.has_checkpoint() else ""
+        raise AnimationFileError(f"{self.path} is not a run folder: no {ANIMATION_NAME}{unfinished}{hint}")
+
+    def animation(self) -> Animation:
+        """The run's :class:`Animation` (see :meth:`require_animation`)."""
+        return Animation.load(self.require_animation())
+
+    def history(self) -> list[dict[str, Any]]:
+        """The loss terms per step (``[]`` when there is no ``history.json``; a malformed one raises)."""
+        return read_history_file(self.history_path) if self.history_path.is_file() else []
+
+    def prompt(self, animation: Animation | None = None) -> str | None:
+        """The run's prompt: the animation's metadata, else ``config.json`` (None when neither has one)."""
+        prompt = animation.metadata.get("prompt") if animation is not None else None
+        if not prompt:
+            prompt = (self.saved_config_data() or {}).get("prompt")
+        return prompt if isinstance(prompt, str) and prompt else None
+
+    def status_for(self, config: Mapping[str, Any], steps: int) -> RunStatus:
+        """How a run of ``config`` (a RunConfig dict) for ``steps`` steps goes on in this folder.
+
+        :attr:`RunStatus.SKIPPED`: ``animation.npz`` was made with the same configuration (every
+        setting that changes the result) for at least ``steps`` steps; :attr:`RunStatus.RESUMED`:
+        ``config.json`` is the same and there is a checkpoint; else :attr:`RunStatus.ANIMATED`.
+        """
+        expected = comparable_config(config)
+        if self.has_animation():
+            try:
+                metadata = Animation.load(self.animation_path).metadata
+            except AnimationFileError:
+                metadata = {}
+            if comparable_config(metadata.get("config")) == expected and int(metadata.get("steps", -1)) >= steps:
+                return RunStatus.SKIPPED
+        if comparable_config(self.saved_config_data()) == expected and self.has_checkpoint():
+            return RunStatus.RESUMED
+        return RunStatus.ANIMATED
+
+    def animation_stamp(self) -> dict[str, int]:
+        """Size and modification time of ``animation.npz``: what a cached evaluation was made from."""
+        stat = self.animation_path.stat()
+        return {"size": stat.st_size, "mtime_ns": stat.st_mtime_ns}
+
+    # ---- writing
+    def write_history(self, history: Sequence[Mapping[str, Any]]) -> Path:
+        return atomic_write_text(self.history_path, json.dumps(list(history)))
+
+    def remove_results(self) -> None:
+        """Delete what another configuration left (animation, checkpoint, history, cached scores, preview)."""
+        for name in _RESULTS:
+            (self.path / name).unlink(missing_ok=True)

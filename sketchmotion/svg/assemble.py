@@ -1,0 +1,198 @@
+"""Assembling the raw strokes the reader gathered into a :class:`~sketchmotion.svg.sketch.Sketch`.
+
+Each :class:`RawStroke` is one subpath in its element's user units with the matrix to the root's
+user space and its paint. :func:`assemble_sketch` checks the coordinates, fits the drawing's
+bounds (or the document's frame) into the square canvas, splits arcs finely enough on the canvas
+(:data:`ARC_TOLERANCE_PX`) and long cubics (``max_segment_length``), shares the joints of
+consecutive segments (a closed stroke ends on its first point) and sets the stroke widths in
+canvas px (:data:`FILL_OUTLINE_WIDTH_PX` for the outline of a filled shape).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ..errors import ConfigError, SVGError
+from .curves import EllipticalArc, cubic_bounds, pieces_for_length, subdivide_cubics
+from .pathdata import Primitive
+from .shapes import MAX_SEGMENTS
+from .sketch import Sketch, Stroke, StrokeStyle, fit_mapping
+
+MAX_COORDINATE = 1e9
+"""Source coordinates beyond this magnitude (after transforms) are refused as absurd."""
+ARC_TOLERANCE_PX = 0.02
+"""Largest distance (canvas px) between an arc and its cubic pieces."""
+FILL_OUTLINE_WIDTH_PX = 1.0
+"""Stroke width (canvas px) of the outline drawn for a filled shape that has no stroke."""
+
+
+class Notes:
+    """The warnings of one reading: each message once, in first-seen order, with its count."""
+
+    def __init__(self) -> None:
+        self.counts: dict[str, int] = {}
+
+    def add(self, message: str) -> None:
+        self.counts[message] = self.counts.get(message, 0) + 1
+
+    def messages(self) -> list[str]:
+        return [message if count == 1 else f"{message} (x{count})" for message, count in self.counts.items()]
+
+
+@dataclass
+class RawStroke:
+    """One subpath to draw, as the reader found it (before fitting into the canvas)."""
+
+    segments: list[Primitive]  # local user units
+    matrix: np.ndarray  # (3, 3) local -> root user units
+    closed: bool
+    color: str
+    opacity: float
+    source_width: float | None  # root user units; None: a fill outline (width set after fitting)
+    linecap: str
+    linejoin: str
+    element: str
+    subpath: int
+
+
+@dataclass(frozen=True)
+class DocumentFrame:
+    """What the root ``<svg>`` says about its frame: its viewBox, its absolute size in px (None when
+    unknown) and its ``width``/``height`` attributes as written ("" when absent)."""
+
+    view_box: tuple[float, float, float, float] | None
+    width_px: float | None
+    height_px: float | None
+    width_text: str
+    height_text: str
+
+    def frame(
+        self, bounds: tuple[float, float, float, float], max_width: float
+    ) -> tuple[tuple[float, float, float, float], str | None, str | None]:
+        """``(viewBox, width, height)`` to write results back with (see :class:`CanvasMapping`).
+
+        The input's viewBox when it has one; else its absolute size from the origin; else (no
+        size at all) a frame around the drawing. ``width``/``height`` as written when they are
+        absolute lengths (``em`` converted to px, ``%`` dropped).
+        """
+        width_attr = _size_attribute(self.width_text, self.width_px)
+        height_attr = _size_attribute(self.height_text, self.height_px)
+        if self.view_box is not None:
+            return self.view_box, width_attr, height_attr
+        if self.width_px and self.height_px:
+            return (0.0, 0.0, self.width_px, self.height_px), width_attr, height_attr
+        min_x, min_y, max_x, max_y = bounds
+        pad = max_width / 2.0 + 0.05 * max(max_x - min_x, max_y - min_y, 1e-9)
+        return (min_x - pad, min_y - pad, max_x - min_x + 2 * pad, max_y - min_y + 2 * pad), None, None
+
+
+def _size_attribute(text: str, pixels: float | None) -> str | None:
+    text = text.strip()
+    if pixels is None or not text:
+        return None
+    if text.endswith(("em", "ex")):
+        return f"{pixels:g}"
+    return text
+
+
+def assemble_sketch(
+    raws: list[RawStroke],
+    document: DocumentFrame,
+    notes: Notes,
+    *,
+    name: str,
+    canvas_size: int,
+    margin: float,
+    max_segment_length: float | None,
+    source: str | None,
+    fit: str = "content",
+) -> Sketch:
+    """The sketch of ``raws`` fitted into the canvas (see the module docstring and :func:`~.reader.load_sketch`).
+
+    ``notes`` gets the warnings of fitting and gives the sketch's ``warnings``; ``name`` names the
+    file in errors. Raises :class:`SVGError` (nothing drawable, absurd coordinates, too many
+    segments) or :class:`ConfigError` (a ``max_segment_length`` that makes too many segments).
+    """
+    if not raws:
+        found = notes.messages()
+        detail = f" ({'; '.join(found[:3])}{'; …' if len(found) > 3 else ''})" if found else ""
+        raise SVGError(f"no drawable strokes in {name}{detail}")
+    coarse = [stroke_cubics(raw, None) for raw in raws]
+    everything = np.concatenate(coarse)
+    if not np.all(np.isfinite(everything)):
+        raise SVGError(f"{name}: transformed coordinates overflow to infinity")
+    largest = float(np.abs(everything).max())
+    if largest > MAX_COORDINATE:
+        raise SVGError(f"{name} has absurdly large coordinates (up to {largest:.3g}; the limit is {MAX_COORDINATE:.0e})")
+    bounds = cubic_bounds(everything)
+    widths = [raw.source_width for raw in raws if raw.source_width is not None]
+    view_box, width_attr, height_attr = document.frame(bounds, max(widths, default=0.0))
+    if fit == "viewbox":
+        vx, vy, vw, vh = view_box
+        frame = (vx, vy, vx + vw, vy + vh)
+        mapping = fit_mapping(frame, canvas_size, 0.0, view_box, width_attr, height_attr)
+        if min(bounds[0] - frame[0], bounds[1] - frame[1], frame[2] - bounds[2], frame[3] - bounds[3]) < -1e-9:
+            notes.add("part of the drawing lies outside its viewBox and is off the canvas (use --fit content to fit the drawing)")
+    else:
+        mapping = fit_mapping(bounds, canvas_size, margin, view_box, width_attr, height_attr)
+    offset = np.array([mapping.offset_x, mapping.offset_y])
+    stroke_ctrl = [stroke_cubics(raw, mapping.scale) * mapping.scale + offset for raw in raws]
+    if max_segment_length is not None:
+        estimate = sum(int(pieces_for_length(ctrl, max_segment_length).sum()) for ctrl in stroke_ctrl)
+        if estimate > MAX_SEGMENTS:
+            raise ConfigError(
+                f"max_segment_length={max_segment_length:g} px would make about {estimate} segments "
+                f"(the limit is {MAX_SEGMENTS}); use a larger value"
+            )
+        stroke_ctrl = [subdivide_cubics(ctrl, max_segment_length) for ctrl in stroke_ctrl]
+    total = sum(ctrl.shape[0] for ctrl in stroke_ctrl)
+    if total > MAX_SEGMENTS:
+        raise SVGError(f"{name} has {total} segments after splitting arcs (the limit is {MAX_SEGMENTS}); refused")
+    point_blocks: list[np.ndarray] = []
+    row_blocks: list[np.ndarray] = []
+    strokes: list[Stroke] = []
+    base = 0
+    segment_start = 0
+    for raw, ctrl in zip(raws, stroke_ctrl, strict=True):
+        num_segments = ctrl.shape[0]
+        points = np.concatenate([ctrl[:1, 0], ctrl[:, 1:].reshape(-1, 2)])  # (3n + 1, 2): joints once
+        rows = base + 3 * np.arange(num_segments)[:, None] + np.arange(4)[None, :]
+        if raw.closed:
+            points = points[:-1]
+            rows[-1, 3] = base
+        if raw.source_width is None:
+            width = FILL_OUTLINE_WIDTH_PX
+            source_width = width / mapping.scale
+        else:
+            source_width = raw.source_width
+            width = source_width * mapping.scale
+        style = StrokeStyle(raw.color, float(width), float(source_width), float(raw.opacity), raw.linecap, raw.linejoin)
+        strokes.append(Stroke(segment_start, num_segments, raw.closed, style, raw.element, raw.subpath))
+        segment_start += num_segments
+        point_blocks.append(points)
+        row_blocks.append(rows)
+        base += points.shape[0]
+    points = torch.from_numpy(np.concatenate(point_blocks)).to(torch.float32)
+    segments = torch.from_numpy(np.concatenate(row_blocks)).to(torch.long)
+    return Sketch(points, segments, strokes, canvas_size, mapping, notes.messages(), source)
+
+
+def stroke_cubics(raw: RawStroke, units_to_px: float | None) -> np.ndarray:
+    """``(n, 4, 2)`` cubics of one stroke in root user units.
+
+    Arcs are split into quarter turns when ``units_to_px`` is ``None`` (for the bounds), else into
+    enough pieces to stay within :data:`ARC_TOLERANCE_PX` once scaled by ``units_to_px``.
+    """
+    linear, shift = raw.matrix[:2, :2], raw.matrix[:2, 2]
+    pieces = []
+    for segment in raw.segments:
+        if isinstance(segment, EllipticalArc):
+            count = None if units_to_px is None else segment.pieces_needed(linear, units_to_px, ARC_TOLERANCE_PX)
+            pieces.append(segment.to_cubics(count))
+        else:
+            pieces.append(segment[None])
+    ctrl = np.concatenate(pieces)
+    return ctrl @ linear.T + shift

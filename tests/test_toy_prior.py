@@ -1,0 +1,113 @@
+"""The shipped toy prior: it has learned its prompts, and SDS through it moves sketches the prompted way.
+
+These are the oracle for every text-driven claim: a correct SDS step moves a held-out sketch in
+the prompted direction; the same run with the unconditional and conditional halves of
+classifier-free guidance swapped must not.
+"""
+
+from pathlib import Path
+
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from sketchmotion import Animation
+from sketchmotion.evaluation.global_motion import global_motion
+from sketchmotion.pretrained import TOY_MODEL, TOY_MODEL_DIR, load_text_to_video, model_defaults
+from sketchmotion.toy_prior.data import HELD_OUT
+from sketchmotion_cli.app import app
+
+ROOT = Path(__file__).resolve().parents[1]
+HORSE = ROOT / "examples" / "horse.svg"
+pytestmark = pytest.mark.skipif(not (TOY_MODEL_DIR / "model_index.json").is_file(), reason="toy prior weights not built")
+
+
+@pytest.fixture(scope="module")
+def toy():
+    return load_text_to_video(TOY_MODEL, device="cpu")
+
+
+def test_toy_prior_is_small_safetensors_in_the_modelscope_layout():
+    files = [p for p in TOY_MODEL_DIR.rglob("*") if p.is_file()]
+    assert sum(p.stat().st_size for p in files) <= 20 * 2**20
+    assert {p.parent.name for p in files if p.suffix == ".safetensors"} == {"unet", "vae", "text_encoder"}
+    record = model_defaults(TOY_MODEL_DIR)
+    assert record["num_frames"] == 8 and record["size"] == 64 and "horse.svg" in record["held_out"]
+    assert "moving left" in record["vocabulary"]
+
+
+def test_toy_prior_classifies_held_out_clips(toy):
+    from sketchmotion.toy_prior.check import classify_clips, encode_clips
+    from sketchmotion.toy_prior.data import load_shapes, make_clips
+
+    shapes = load_shapes([ROOT / "examples"], held_out=True)
+    assert {s.name for s in shapes} == {"horse.svg", "wine_glass.svg"} and set(HELD_OUT) >= {s.name for s in shapes}
+    coverage, labels = make_clips(shapes, 32, num_frames=8, size=64, generator=torch.Generator().manual_seed(7), random_fraction=0.0)
+    latents = encode_clips(toy.vae, coverage)[0] * toy.vae.config.scaling_factor
+    accuracy = classify_clips(toy.unet, toy.text_encoder, toy.tokenizer, toy.scheduler, latents, labels, seed=7)
+    assert accuracy >= 0.85, accuracy  # chance is 1/8; the bench measures 64 clips
+
+
+def _animate(tmp_path: Path, prompt: str, name: str) -> tuple[Animation, str]:
+    result = CliRunner().invoke(app, ["animate", str(HORSE), prompt, "--model", "toy", "--run-dir", str(tmp_path / name),
+                                      "-o", str(tmp_path / f"{name}.gif")])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / f"{name}.gif").is_file()
+    return Animation.load(tmp_path / name / "animation.npz"), result.output, tmp_path / name
+
+
+def _motion(animation: Animation) -> dict[str, float]:
+    return global_motion(animation.points, animation.points[0]).last()
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("toy-runs")
+    return {prompt: _animate(folder, prompt, prompt.replace(" ", "-")) for prompt in ("moving left", "moving right", "spinning clockwise")}
+
+
+def test_animate_with_the_toy_uses_its_own_defaults(runs):
+    import json
+
+    animation, output, run_dir = runs["moving left"]
+    assert "own settings" in output and animation.num_frames == 8
+    config = json.loads((run_dir / "config.json").read_text())
+    record = model_defaults(TOY_MODEL_DIR)
+    assert config["optim"]["num_frames"] == 8 and config["optim"]["render_size"] == 64
+    for section in ("optim", "guidance", "motion"):
+        for key, value in record.get(section, {}).items():
+            assert config[section][key] == value, (section, key)
+
+
+def test_moving_left_and_right_move_the_held_out_horse_apart(runs):
+    left, right = _motion(runs["moving left"][0]), _motion(runs["moving right"][0])
+    assert left["dx"] < -10 and right["dx"] > 10, (left, right)
+    assert abs(left["dx"]) > abs(left["dy"]) and abs(right["dx"]) > abs(right["dy"])
+
+
+def test_spinning_clockwise_turns_clockwise_on_screen(runs):
+    assert _motion(runs["spinning clockwise"][0])["angle"] > 5
+
+
+def test_swapped_guidance_halves_move_the_wrong_way(tmp_path, monkeypatch, runs):
+    """The oracle can fail: swap ε_u and ε_c (a test hook on the guidance function) and "moving right" must not go right."""
+    import sketchmotion.guidance.sds as sds
+
+    original = sds.classifier_free_guidance
+    monkeypatch.setattr(sds, "classifier_free_guidance", lambda uncond, cond, scale: original(cond, uncond, scale))
+    swapped = _motion(_animate(tmp_path, "moving right", "swapped")[0])
+    assert swapped["dx"] < 0.25 * _motion(runs["moving right"][0])["dx"], swapped
+
+
+def test_words_outside_the_vocabulary_warn_once_and_still_run(tmp_path):
+    result = CliRunner().invoke(app, ["animate", str(HORSE), "a horse moving right", "--model", "toy", "--steps", "2",
+                                      "--run-dir", str(tmp_path / "run")])
+    assert result.exit_code == 0, result.output
+    assert result.output.count("outside its vocabulary") == 1 and "'horse'" in result.output
+
+
+def test_missing_real_model_mentions_the_toy(tmp_path):
+    result = CliRunner().invoke(app, ["animate", str(HORSE), "a galloping horse", "--model", str(tmp_path / "nowhere/"), "--offline"])
+    assert result.exit_code == 2
+    offline = CliRunner().invoke(app, ["animate", str(HORSE), "a galloping horse", "--offline", "--model", "someone/not-cached-model"])
+    assert offline.exit_code == 2 and "--model toy" in offline.output

@@ -1,0 +1,64 @@
+"""The toy prior's vocabulary, tokenizer, clip recipe and the global-motion measure (no weights)."""
+
+import math
+
+import pytest
+import torch
+
+from sketchmotion.evaluation.global_motion import global_motion
+from sketchmotion.toy_prior.data import motion_affines, random_sketch, render_clip, clip_points
+from sketchmotion.toy_prior.vocabulary import MOTIONS, PROMPTS, WORDS, build_tokenizer, motion_of, unknown_words
+
+
+def test_every_vocabulary_word_is_one_token_and_prompts_differ():
+    tokenizer = build_tokenizer()
+    ids = [tuple(tokenizer(prompt).input_ids) for prompt in PROMPTS]
+    assert len(set(ids)) == len(PROMPTS)
+    for word in WORDS:
+        assert len(tokenizer(word, add_special_tokens=False).input_ids) == 1
+    # counterclockwise is not cut by clockwise's merges
+    assert tokenizer("spinning counterclockwise").input_ids != tokenizer("spinning clockwise").input_ids
+    assert len(tokenizer("spinning counterclockwise").input_ids) == 4
+
+
+def test_unknown_words_and_motion_lookup():
+    assert unknown_words("Moving LEFT") == []
+    assert unknown_words("a horse moving left, a horse") == ["a", "horse"]
+    assert motion_of("  Spinning   clockwise ").sign == 1
+    assert motion_of("a galloping horse") is None
+
+
+@pytest.mark.parametrize("motion", MOTIONS, ids=lambda m: m.prompt)
+def test_motion_affines_move_points_the_named_way(motion):
+    generator = torch.Generator().manual_seed(0)
+    shape = random_sketch(generator)
+    points, _ = clip_points(shape, motion, 8, generator)
+    measured = global_motion(points, points[0]).last()
+    if motion.kind == "translate":
+        dx, dy = motion.direction
+        assert measured["dx"] * dx + measured["dy"] * dy > 0.2 * 256 * 0.99
+        assert abs(measured["dx"] * dy - measured["dy"] * dx) < 1e-3
+    elif motion.kind == "rotate":
+        assert motion.sign * measured["angle"] >= 60 - 1e-3
+    else:
+        assert (measured["scale"] > 1.49) if motion.sign > 0 else (measured["scale"] < 0.68)
+
+
+def test_global_motion_reads_a_known_similarity():
+    rest = torch.tensor([[0.0, 0.0], [10.0, 0.0], [10.0, 5.0], [0.0, 8.0]]) + 100
+    angle = math.radians(30)
+    rotation = torch.tensor([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
+    centre = rest.mean(0)
+    frame = (rest - centre) @ rotation.T * 1.5 + centre + torch.tensor([7.0, -3.0])
+    measured = global_motion(torch.stack([rest, frame]), rest)
+    assert measured.angle[0].abs() < 1e-9 and measured.scale[0] == pytest.approx(1.0)
+    # positive = clockwise on screen (y down): +x turns toward +y
+    assert measured.last() == pytest.approx({"dx": 7.0, "dy": -3.0, "angle": 30.0, "scale": 1.5})
+
+
+def test_clips_render_ink_inside_the_frame():
+    generator = torch.Generator().manual_seed(1)
+    shape = random_sketch(generator)
+    points, widths = clip_points(shape, MOTIONS[0], 8, generator)
+    ink = render_clip(points, shape.segments, widths, 64)
+    assert ink.shape == (8, 64, 64) and 0 < float(ink.mean()) < 0.5
