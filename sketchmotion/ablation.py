@@ -65,8 +65,10 @@ class AblationSettings:
 
     presets: Sequence[str] = DEFAULT_PRESETS
     steps: int | None = None
-    num_frames: int = 24
-    render_size: int = 256
+    num_frames: int | None = None
+    """None: the model folder's native frame count (``--model toy``: 8), else 24."""
+    render_size: int | None = None
+    """None: the model folder's native size (``--model toy``: 64), else 256."""
     model: str = DEFAULT_TEXT_TO_VIDEO
     device: str = "auto"
     dtype: str = "auto"
@@ -172,8 +174,14 @@ class AblationResult:
 def run_config(entry: ManifestEntry, preset: str, settings: AblationSettings):
     """The :class:`~sketchmotion.optim.RunConfig` of one run (absolute sketch path)."""
     from .optim import RunConfig
+    from .optim.model_defaults import apply_model_defaults
 
-    return RunConfig().with_overrides({
+    given = {
+        "optim.steps": settings.steps, "optim.num_frames": settings.num_frames, "optim.render_size": settings.render_size,
+        "motion_kind": settings.motion_kind, "optim.regularizer_schedule": settings.regularizer_schedule,
+        "optim.optimizer": settings.optimizer, "optim.seed": settings.seed, "fps": settings.fps,
+    }
+    config = RunConfig().with_overrides({
         "sketch": str(Path(entry.sketch).resolve()),  # type: ignore[arg-type]
         "prompt": entry.prompt or "",
         "model": settings.model,
@@ -191,6 +199,8 @@ def run_config(entry: ManifestEntry, preset: str, settings: AblationSettings):
         "optim.optimizer": settings.optimizer,
         "optim.steps": settings.steps,  # None keeps the preset's
     })
+    # a model folder's own settings (--model toy) where the ablation left them unset
+    return apply_model_defaults(config, given=[key for key, value in given.items() if value is not None], preset_chosen=True)[0]
 
 
 def run_state(run_dir: Path, config) -> RunStatus:

@@ -1,6 +1,7 @@
 """The toy prior's vocabulary, tokenizer, clip recipe and the global-motion measure (no weights)."""
 
 import math
+from pathlib import Path
 
 import pytest
 import torch
@@ -62,3 +63,40 @@ def test_clips_render_ink_inside_the_frame():
     points, widths = clip_points(shape, MOTIONS[0], 8, generator)
     ink = render_clip(points, shape.segments, widths, 64)
     assert ink.shape == (8, 64, 64) and 0 < float(ink.mean()) < 0.5
+
+
+def test_model_defaults_fill_only_what_nobody_set(tmp_path):
+    import json
+
+    from sketchmotion.optim import RunConfig
+    from sketchmotion.optim.model_defaults import apply_model_defaults, vocabulary_warning
+
+    folder = tmp_path / "model"
+    folder.mkdir()
+    (folder / "sketchmotion.json").write_text(json.dumps({
+        "num_frames": 8, "size": 64, "optim": {"steps": 80, "lr_global": 0.01}, "guidance": {"augment": False},
+        "loss_weight_scale": 0.5, "vocabulary": ["moving left"],
+    }))
+    base = RunConfig(model=str(folder))
+    config, applied = apply_model_defaults(base, given=["optim.steps", "losses.lambda_arap"])
+    assert config.optim.num_frames == 8 and config.optim.render_size == 64 and config.optim.lr_global == 0.01
+    assert config.optim.steps == base.optim.steps and "optim.steps" not in applied  # the user's value wins
+    assert config.guidance.augment is False
+    assert config.losses.lambda_length == pytest.approx(0.05) and config.losses.lambda_arap == base.losses.lambda_arap
+    fast = base.with_overrides(preset="fast")
+    assert apply_model_defaults(fast, preset_chosen=True)[0].optim.steps == 200  # a chosen preset's values win
+    assert vocabulary_warning(str(folder), "a cat moving left").count("'cat'") == 1
+    assert vocabulary_warning(str(folder), "moving LEFT") is None
+    assert apply_model_defaults(RunConfig(), given=[])[1] == {}  # a hub id records nothing
+
+
+def test_ablate_runs_of_the_toy_take_its_native_clip():
+    from sketchmotion.ablation import AblationSettings, run_config
+    from sketchmotion.evaluation.records import ManifestEntry
+
+    entry = ManifestEntry(result=None, sketch=Path("examples/horse.svg"), prompt="moving left", method=None, line=1)
+    config = run_config(entry, "paper", AblationSettings(model="toy"))
+    assert (config.optim.num_frames, config.optim.render_size) == (8, 64)
+    assert config.losses.lambda_arap == pytest.approx(0.1 / 16)
+    assert run_config(entry, "livesketch", AblationSettings(model="toy")).losses.lambda_arap == 0.0
+    assert (run_config(entry, "paper", AblationSettings()).optim.num_frames, run_config(entry, "paper", AblationSettings()).optim.render_size) == (24, 256)
