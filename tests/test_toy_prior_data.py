@@ -100,3 +100,19 @@ def test_ablate_runs_of_the_toy_take_its_native_clip():
     assert config.losses.lambda_arap == pytest.approx(0.1 / 16)
     assert run_config(entry, "livesketch", AblationSettings(model="toy")).losses.lambda_arap == 0.0
     assert (run_config(entry, "paper", AblationSettings()).optim.num_frames, run_config(entry, "paper", AblationSettings()).optim.render_size) == (24, 256)
+
+
+@pytest.mark.slow  # ~30-60 s on 2 cores: make test-slow
+def test_training_writes_a_loadable_modelscope_folder(tmp_path):
+    """A few steps of the real training code: the folder loads through the user's loader, with its record."""
+    from sketchmotion.pretrained import load_text_to_video, model_defaults
+    from sketchmotion.toy_prior.train import TOY_DEFAULTS, TrainConfig, train_toy_prior
+
+    config = TrainConfig(train_clips=16, eval_clips=8, vae_steps=2, vae_batch=4, steps=3, batch=4, eval_every=1000,
+                         sources=[str(Path(__file__).resolve().parents[1] / "examples")])
+    folder = train_toy_prior(tmp_path / "toy", config, log=lambda message: None)
+    components = load_text_to_video(folder, device="cpu")
+    assert components.tokenizer.model_max_length == 8 and components.unet.config.sample_size == 8
+    record = model_defaults(folder)
+    assert record["optim"] == TOY_DEFAULTS["optim"] and record["training"]["steps"] == 3
+    assert 0.0 <= record["training"]["heldout_accuracy"] <= 1.0
