@@ -26,10 +26,14 @@ def model_folder(model: str) -> Path | None:
     return path if path.is_dir() else None
 
 
-def model_settings(model: str) -> dict[str, Any]:
-    """The dotted run settings (``optim.steps`` ...) a model folder records; ``{}`` for none or a hub id."""
+def _record(model: str) -> dict[str, Any]:
     folder = model_folder(model)
-    record = model_defaults(folder) if folder is not None else {}
+    return model_defaults(folder) if folder is not None else {}
+
+
+def model_settings(model: str, record: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The dotted run settings (``optim.steps`` ...) a model folder records; ``{}`` for none or a hub id."""
+    record = _record(model) if record is None else record
     settings: dict[str, Any] = {}
     if "num_frames" in record:
         settings["optim.num_frames"] = record["num_frames"]
@@ -49,8 +53,7 @@ _LOSS_WEIGHTS = ("losses.lambda_length", "losses.lambda_area", "losses.lambda_ar
 
 def model_vocabulary(model: str) -> list[str]:
     """The prompts a model folder says it knows (``[]`` when it does not say)."""
-    folder = model_folder(model)
-    return list((model_defaults(folder) if folder is not None else {}).get("vocabulary") or [])
+    return list(_record(model).get("vocabulary") or [])
 
 
 def apply_model_defaults(
@@ -66,10 +69,10 @@ def apply_model_defaults(
     """
     given = set(given)
     preset_values = set(PRESETS[config.preset].settings()) if preset_chosen and config.preset in PRESETS else set()
-    applied = {key: value for key, value in model_settings(config.model).items()
+    record = _record(config.model)
+    applied = {key: value for key, value in model_settings(config.model, record).items()
                if key not in given and key not in preset_values}
-    folder = model_folder(config.model)
-    scale = (model_defaults(folder) if folder is not None else {}).get("loss_weight_scale")
+    scale = record.get("loss_weight_scale")
     if scale is not None:  # the preset's λ, rescaled to this prior's SDS gradient size (not the user's λ)
         for key in _LOSS_WEIGHTS:
             if key not in given:

@@ -11,7 +11,8 @@ from __future__ import annotations
 import torch
 
 from .data import coverage_to_frames
-from .vocabulary import MAX_TOKENS, PROMPTS
+from ..guidance.sds import encode_prompts
+from .vocabulary import PROMPTS
 
 CHECK_TIMESTEPS = (300, 500, 700, 850)
 """Timesteps the check averages over (inside SDS's range, where the text decides the most)."""
@@ -39,8 +40,7 @@ def prompt_errors(unet, text_encoder, tokenizer, alphas_cumprod, latents: torch.
     averaged over ``timesteps`` with one seeded noise draw per (clip, timestep) shared by all prompts."""
     generator = torch.Generator().manual_seed(seed)
     device = next(unet.parameters()).device
-    ids = tokenizer(list(prompts), padding="max_length", max_length=MAX_TOKENS, truncation=True, return_tensors="pt").input_ids
-    text = text_encoder(ids.to(next(text_encoder.parameters()).device))[0].to(device)
+    text = encode_prompts(text_encoder, tokenizer, list(prompts), device, next(unet.parameters()).dtype)  # as SDS does
     video = latents.permute(0, 2, 1, 3, 4).to(device)  # (N, C, F, h, w)
     errors = torch.zeros(video.shape[0], len(prompts))
     for t in timesteps:
