@@ -1,6 +1,6 @@
 """Does a prompt produce its motion? Direction accuracy of SDS through the shipped toy prior.
 
-    .venv/bin/python bench/toy_prior.py [--grid defaults|settings|all] [--seeds 3] [--sketches horse,wine_glass]
+    .venv/bin/python bench/toy_prior.py [--grid defaults|settings|passes|all] [--seeds 3] [--sketches horse,wine_glass]
                                         [--threads 1] [--json out.json]
 
 Part 0, the prior itself: the denoising-classification accuracy (the prompt with the lowest
@@ -9,7 +9,9 @@ sketches (8 per prompt). Part 1 (``--grid defaults``): every vocabulary prompt Ã
 seed at the toy's own defaults (what ``animate --model toy`` does). Part 2 (``--grid settings``):
 the same for presets ``livesketch``/``paper`` Ã— networks ``livesketch``/``field``, the ``paper``
 schedule and a second guidance scale (:data:`SETTINGS`), on the first sketch, ``--settings-seeds``
-seeds.
+seeds. Part 3 (``--grid passes``): LiveSketch's two passes per step against the fused pass (and the
+single pass) at LiveSketch's guidance scales, 30 local / 40 global, on every sketch, ``--seeds``
+seeds: does fusing the passes change what the prompt produces?
 
 A run is *correct* when the whole-drawing motion from the first frame to the last
 (:func:`global_motion`: the motion inside the clip) has the prompted sign: dx or dy for translations, the angle for spins (+ =
@@ -119,7 +121,8 @@ def prior_accuracy(components, seed: int = 1) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--grid", choices=("defaults", "settings", "all"), default="all")
+    parser.add_argument("--grid", choices=("defaults", "settings", "passes", "all"), default="all")
+    parser.add_argument("--passes", default="fused,two", help="passes compared by --grid passes")
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--settings-seeds", type=int, default=1)
     parser.add_argument("--sketches", default="horse,wine_glass")
@@ -140,10 +143,15 @@ def main() -> None:
                         "optim.guidance_scale_local": scale, "optim.guidance_scale_global": scale,
                         "guidance.guidance_scale": scale}
             grids.append((f"{preset}, {network}, {schedule}, s={scale:g}", settings, sketches[:1]))
+    if args.grid == "passes":
+        for passes in args.passes.split(","):
+            settings = {"optim.passes": passes, "optim.guidance_scale_local": 30.0, "optim.guidance_scale_global": 40.0,
+                        "guidance.vae_chunk": "all"}
+            grids.append((f"passes {passes}, s=30/40", settings, sketches))
     print(HEADER, flush=True)
     report["settings"] = {}
     for name, settings, chosen in grids:
-        seeds = args.seeds if not settings else args.settings_seeds
+        seeds = args.seeds if not settings or args.grid == "passes" else args.settings_seeds
         rows = [run_one(components, sketch, motion, seed, settings)
                 for sketch in chosen for motion in MOTIONS for seed in range(seeds)]
         summary = summarise(rows)

@@ -30,6 +30,28 @@ _SETTINGS_OF_OPTION = {
 """The run settings each option sets: what a model folder's own defaults must not override when given."""
 
 
+def parse_vae_chunk(value: str) -> str | int:
+    """``--vae-chunk``: ``auto``, ``all`` or a positive frame count (a red one-line error otherwise)."""
+    from sketchmotion.guidance.sds import VAE_CHUNK_MODES
+
+    text = value.strip().lower()
+    if text in VAE_CHUNK_MODES:
+        return text
+    if text.isdigit() and int(text) >= 1:
+        return int(text)
+    raise fail(f"--vae-chunk must be {', '.join(VAE_CHUNK_MODES)} or a number of frames >= 1, got {value!r}")
+
+
+def parse_autocast(value: str) -> str:
+    """``--autocast``: one of :data:`sketchmotion.guidance.sds.AUTOCASTS`."""
+    from sketchmotion.guidance.sds import AUTOCASTS
+
+    text = value.strip().lower()
+    if text not in AUTOCASTS:
+        raise fail(f"--autocast must be one of {', '.join(AUTOCASTS)}, got {value!r}")
+    return text
+
+
 def _given(ctx: typer.Context, name: str) -> bool:
     source = ctx.get_parameter_source(name)
     return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")
@@ -56,7 +78,10 @@ def animate(
     target: Annotated[Optional[Path], typer.Option(help="Target animation (.npz) or video (.gif/.mp4) to retarget onto the sketch instead of a prompt.", dir_okay=False)] = None,
     motion: Annotated[MotionKind, typer.Option(help="Motion network: livesketch (the paper's) or field (size independent of points and frames).")] = MotionKind.livesketch,
     schedule: Annotated[Schedule, typer.Option(help="How LA and ARAP enter: joint (same backward) or paper (refinement MLP after each update).")] = Schedule.joint,
-    passes: Annotated[Optional[Passes], typer.Option(help="two: local and global guidance passes per step (LiveSketch, the default); single: one (default with --target and for --preset fast).", show_default=False)] = None,
+    passes: Annotated[Optional[Passes], typer.Option(help="fused (the default): LiveSketch's local and global passes from one render and one guided UNet call, each path at its own scale (0.62 of the cost); two: the two passes of LiveSketch, each with its own draws; single: one pass at the local scale (default with --target and for --preset fast).", show_default=False)] = None,
+    vae_chunk: Annotated[str, typer.Option(help="VAE graph for the backward: auto (one graph when it fits in memory, else chunks), all (one graph: no extra encode), or N frames re-encoded at a time (least memory).")] = "auto",
+    compile: Annotated[bool, typer.Option("--compile/--no-compile", help="torch.compile the UNet and VAE encoder (a one-time compile, then faster steps on a GPU).")] = False,
+    autocast: Annotated[str, typer.Option(help="Mixed precision of the UNet call: auto (bfloat16 on CUDA for float32 weights), bfloat16, float16 or off.")] = "auto",
     lambda_length: Annotated[Optional[float], typer.Option(help="Weight of the stroke-length term (paper 0.1).", min=0)] = None,
     lambda_area: Annotated[Optional[float], typer.Option(help="Weight of the swept-area term (paper 1e-5).", min=0)] = None,
     lambda_arap: Annotated[Optional[float], typer.Option(help="Weight of the ARAP term (paper 0.1).", min=0)] = None,
@@ -92,6 +117,7 @@ def animate(
             raise fail(f"target not found: {target}")
         if t_min >= t_max:
             raise fail("--t-min must be below --t-max")
+        parse_vae_chunk(vae_chunk), parse_autocast(autocast)  # a bad value fails before anything loads
         if frames is None and target is not None:
             from sketchmotion.guidance.target import target_frame_count
 
@@ -109,6 +135,8 @@ def animate(
             "optim.lr_local": lr_local, "optim.lr_global": lr_global,
             "optim.guidance_scale_local": guidance_scale, "optim.guidance_scale_global": guidance_scale_global,
             "guidance.guidance_scale": guidance_scale, "guidance.t_min": t_min, "guidance.t_max": t_max,
+            "guidance.vae_chunk": parse_vae_chunk(vae_chunk), "guidance.compile": compile or None,
+            "guidance.unet_autocast": parse_autocast(autocast),
             "losses.lambda_length": lambda_length, "losses.lambda_area": lambda_area, "losses.lambda_arap": lambda_arap,
         })
         # a model folder that records its own settings (--model toy) fills what the user left unset

@@ -26,7 +26,7 @@ from .svg.reader import load_sketch
 
 __all__ = [  # the run folder's names are re-exported from sketchmotion.runs, Interrupted from errors
     "ANIMATION_NAME", "CHECKPOINT_NAME", "CONFIG_NAME", "HISTORY_NAME", "AnimateResult", "Interrupted", "animate",
-    "build_guidance", "default_run_dir", "estimate_step_seconds", "load_run_config",
+    "build_guidance", "default_run_dir", "estimate_line", "load_run_config",
 ]
 
 
@@ -88,33 +88,31 @@ def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callabl
             config=config.guidance,
             local_files_only=True if config.offline else None,
         )
-    estimate = estimate_step_seconds(guidance, device, config)
-    if estimate is not None and estimate > 60:
-        total = estimate * config.optim.steps
-        log(
-            f"warning: on {device.type} this model needs about {estimate / 60:.0f} min per step, "
-            f"~{total / 86400:.1f} days for {config.optim.steps} steps; use a GPU (--device cuda) or fewer steps"
-        )
+    line = estimate_line(config, sketch, device)
+    if line:
+        log(line)
     return guidance
 
 
-def estimate_step_seconds(guidance, device: torch.device, config: RunConfig) -> float | None:
-    """Rough seconds per optimisation step of the text-to-video prior on this device.
+def estimate_line(config: RunConfig, sketch, device: torch.device) -> str | None:
+    """The one-line cost estimate logged before the first step (:meth:`RunEstimate.one_line`), with
+    the CPU warning appended when the run is on a CPU and a step would take over a minute.
 
-    Scaled from a measurement on a 2-core CPU: ~340 s for one UNet call of the 1.4 B-parameter
-    ModelScope UNet on 24 frames at 256² (batch 2) plus ~11 s per frame of VAE encode+backward.
-    Returns ``None`` on accelerators (seconds per step there).
+    Called once the model is loaded, so the device's free memory already excludes its weights.
+    None when the estimate cannot be computed (configs unknown offline, a model the meta device
+    cannot build): the run goes on without it.
     """
-    if device.type != "cpu":
+    from .cost import available_memory
+    from .errors import SketchMotionError
+    from .estimate import estimate_run
+
+    try:
+        estimate = estimate_run(config, sketch=sketch, device=device, free_memory=available_memory(device))
+    except (SketchMotionError, NotImplementedError):
         return None
-    unet = getattr(guidance, "unet", None)
-    if unet is None:
-        return None
-    params = sum(p.numel() for p in unet.parameters())
-    pixels = (config.optim.render_size / 256) ** 2 * (config.optim.num_frames / 24)
-    per_call = 340.0 * params / 1.41e9 * pixels + 11.0 * params / 1.41e9 * pixels * config.optim.num_frames
-    passes = 2 if config.optim.passes == "two" else 1
-    return per_call * passes
+    line = estimate.one_line()
+    warning = estimate.cpu_warning() if device.type == "cpu" else None
+    return f"{line}; {warning}" if warning else line
 
 
 def animate(

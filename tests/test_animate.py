@@ -235,19 +235,3 @@ def test_non_finite_loss_stops_and_keeps_last_checkpoint(tmp_path):
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
     assert state["step"] == 2
     assert all(torch.isfinite(v).all() for v in state["model"].values())
-
-
-def test_cpu_time_estimate_for_a_full_size_prior():
-    """On CPU with the real 1.4 B UNet the run warns with minutes per step instead of silently taking days."""
-    from types import SimpleNamespace
-
-    from sketchmotion.pipeline import estimate_step_seconds
-
-    class FakeUNet:
-        def parameters(self):
-            yield torch.empty(1).expand(1_410_000_000)  # a parameter count without the memory
-
-    config = RunConfig()
-    estimate = estimate_step_seconds(SimpleNamespace(unet=FakeUNet()), torch.device("cpu"), config)
-    assert 300 < estimate / 2 < 1200  # one pass: UNet ~340 s + VAE ~11 s x 24 frames
-    assert estimate_step_seconds(SimpleNamespace(unet=FakeUNet()), torch.device("cuda"), config) is None

@@ -70,7 +70,7 @@ def test_recovers_known_motion(motion, network, regularised):
     assert error < 1.5, f"{motion}/{network}/{'reg' if regularised else 'plain'}: RMS {error:.3f} px (start {start:.2f})"
 
 
-@pytest.mark.parametrize("network", ["livesketch", "field"])
+@pytest.mark.parametrize("network", [pytest.param("livesketch", marks=pytest.mark.slow), "field"])  # ~40 s each
 @pytest.mark.parametrize("motion", ["translate", "rotate"])
 def test_recovers_rigid_motion_of_a_real_sketch(motion, network):
     """examples/wine_glass.svg (13 strokes of 4 cubics, 133 points) with LA + ARAP: under 1 px in 60 steps."""

@@ -4,12 +4,13 @@
 LiveSketch); its weights load through :mod:`sketchmotion.pretrained` (re-exported here:
 :func:`load_text_to_video`, :class:`TextToVideoComponents`, :data:`DEFAULT_TEXT_TO_VIDEO`). A
 guidance (the :class:`Guidance` protocol) is called as ``guidance(frames (F, 3, H, W) in [0, 1],
-step, *, guidance_scale=None, generator=None) -> GuidanceResult``. diffusers and transformers are
-imported only when a model is loaded.
+step, *, guidance_scale=None, generator=None) -> GuidanceResult``; :func:`guide_at_scales` asks one
+for several guidance scales at once (SDS forms them from one UNet call). diffusers and
+transformers are imported only when a model is loaded.
 """
 
 from ..pretrained import DEFAULT_TEXT_TO_VIDEO, TextToVideoComponents, load_text_to_video
-from .base import Guidance, GuidanceResult
+from .base import Guidance, GuidanceResult, guide_at_scales
 from .sds import GuidanceConfig, SDSDraws, SDSGuidance
 
 __all__ = [
@@ -20,5 +21,6 @@ __all__ = [
     "SDSDraws",
     "SDSGuidance",
     "TextToVideoComponents",
+    "guide_at_scales",
     "load_text_to_video",
 ]

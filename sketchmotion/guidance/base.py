@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, Sequence
 
 import torch
 
@@ -23,3 +23,20 @@ class Guidance(Protocol):
     """Anything that scores rendered frames: SDS through a text-to-video model, a target video, ..."""
 
     def __call__(self, frames: torch.Tensor, step: int, *, guidance_scale: float | None = None, generator: torch.Generator | None = None) -> GuidanceResult: ...
+
+
+def guide_at_scales(
+    guidance: Guidance, frames: torch.Tensor, step: int, guidance_scales: Sequence[float], *,
+    generator: torch.Generator | None = None,
+) -> list[GuidanceResult]:
+    """One guidance evaluation of ``frames (F, 3, H, W)`` for several classifier-free guidance scales.
+
+    A guidance with an ``at_scales`` method (SDS) forms every scale from one set of random draws and
+    one model call; any other guidance (a target video, which has no scale) is evaluated once and
+    that result serves every scale.
+    """
+    at_scales = getattr(guidance, "at_scales", None)
+    if at_scales is not None:
+        return at_scales(frames, step, list(guidance_scales), generator=generator)
+    result = guidance(frames, step, generator=generator)
+    return [result for _ in guidance_scales]

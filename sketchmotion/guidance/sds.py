@@ -12,12 +12,18 @@ One step (see :meth:`SDSGuidance.guide`), for frames ``(F, 3, H, W)`` in [0, 1] 
    guidance ``ε̂ = ε_u + s (ε_c - ε_u)``;
 5. the SDS gradient ``g = w(t) (ε̂ - ε)`` on the latents, with ``w(t) = 1 - ᾱ_t`` by default.
 
-Memory: the frames are encoded without gradient for step 2; for the backward pass they are
-re-encoded ``vae_chunk`` frames at a time WITH gradient (same posterior noise), ``g`` is pushed
-through each chunk and freed, which yields ``dL/d(augmented frames)`` exactly as one big graph
-would (the real VAE needs ~0.85 GB per frame in one graph). The returned loss is the surrogate
-``Σ augmented * grad`` (whose gradient w.r.t. the frames is exactly the SDS gradient) shifted so
-its VALUE is the monitoring term ``sds``; a non-finite UNet output therefore shows in the value.
+Several guidance scales from one step (:meth:`SDSGuidance.guide_scales`): ``ε_u`` and ``ε_c`` come
+from ONE UNet call, so LiveSketch's local (30) and global (40) gradients cost one UNet call and
+one encode, plus one vector-Jacobian product of the encoder per scale.
+
+Memory (``vae_chunk``): by default the encoder's graph is kept from the encode through the UNet
+call and the backward runs on it (no extra forward) when it fits in the device's free memory;
+otherwise the frames are encoded without gradient and re-encoded ``k`` frames at a time WITH
+gradient (same posterior noise), ``g`` is pushed through each chunk and freed, which yields
+``dL/d(augmented frames)`` exactly as one big graph would (the real VAE needs ~0.85 GB per frame in
+fp32 in one graph). The returned loss is the surrogate ``Σ augmented * grad`` (whose gradient
+w.r.t. the frames is exactly the SDS gradient) shifted so its VALUE is the monitoring term
+``sds``; a non-finite UNet output therefore shows in the value.
 
 All random draws (augmentation, timestep, posterior noise, noise) come from one
 :class:`SDSDraws`, drawn from the caller's ``torch.Generator`` in a fixed order.
@@ -30,7 +36,7 @@ import gc
 import math
 import os
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Sequence
 
 import torch
 import torch.nn.functional as F
@@ -44,6 +50,12 @@ WEIGHTINGS = ("1-alpha_bar", "sqrt(1-alpha_bar)", "uniform")
 (weaker damping of low-noise steps); ``uniform`` = 1."""
 
 PREDICTION_TYPES = ("epsilon", "v_prediction", "sample")
+VAE_CHUNK_MODES = ("auto", "all")
+"""The named values of :attr:`GuidanceConfig.vae_chunk` (besides a chunk size)."""
+AUTOCASTS = ("auto", "bfloat16", "float16", "off")
+"""Values of :attr:`GuidanceConfig.unet_autocast`."""
+COMPILE_MODES = (None, "default", "reduce-overhead", "max-autotune")
+"""Values of :attr:`GuidanceConfig.compile_mode`."""
 
 
 @dataclass
@@ -70,14 +82,38 @@ class GuidanceConfig:
     render_size: int | None = None
     """Side (px) of the frames given to the VAE; None = the model's native size (UNet
     ``sample_size`` x VAE factor: 256 for ModelScope)."""
-    vae_chunk: int = 4
-    """Frames re-encoded with gradient at once for the backward pass (memory vs. speed)."""
+    vae_chunk: int | str = "auto"
+    """How the VAE encoder's graph for the backward pass is held (memory vs. FLOPs):
+
+    * ``"all"``: ONE graph: the frames are encoded once with gradient, the graph is kept through
+      the UNet call and every vector-Jacobian product runs on it (no extra forward);
+    * an int ``k``: encode all frames without gradient, then re-encode ``k`` frames at a time with
+      gradient for the backward (one extra encoder forward per step, one chunk's activations);
+    * ``"auto"``: one graph when its activations fit in ``memory_fraction`` of the device's free
+      memory (counted on the meta device, :func:`sketchmotion.cost.memory.encoder_graph_bytes`),
+      else the largest chunk that fits; an out-of-memory error in the one-graph pass falls back to
+      chunks for the rest of the run."""
+    memory_fraction: float = 0.8
+    """Share of the device's free memory ``vae_chunk="auto"`` may plan to use for the VAE graph."""
     encode_chunk: int | None = None
     """Frames encoded at once in the no-gradient pass (None = all)."""
     posterior: str = "sample"
     """``sample``: latents are a draw from the VAE posterior (LiveSketch); ``mean``: its mean."""
     keep_text_encoder: bool = False
     """Keep the text encoder after the prompt embeddings are computed (default: release it)."""
+    unet_autocast: str = "auto"
+    """Mixed precision of the UNet call: ``bfloat16`` / ``float16`` run it under ``torch.autocast``;
+    ``off`` in the weights' dtype; ``auto`` = bfloat16 autocast on CUDA (when supported) for float32
+    weights, else off (half-precision weights already run in half precision)."""
+    channels_last: bool | None = None
+    """Store the 4-D conv weights of the UNet and VAE channels-last (faster convolutions on CUDA
+    tensor cores); None = on CUDA only."""
+    compile: bool = False
+    """``torch.compile`` the UNet and the VAE encoder (a one-time compile, then faster steps)."""
+    compile_mode: str | None = None
+    """``torch.compile`` mode (None, ``default``, ``reduce-overhead``, ``max-autotune``)."""
+    compile_backend: str = "inductor"
+    """``torch.compile`` backend (``inductor``; ``eager`` / ``aot_eager`` only exercise the path)."""
 
     def __post_init__(self) -> None:
         self.crop_scale = tuple(float(v) for v in self.crop_scale)  # type: ignore[assignment]
@@ -97,7 +133,11 @@ class GuidanceConfig:
              "crop_scale must be (low, high) with 0 < low <= high <= 1"),
             (len(self.crop_ratio) == 2 and 0 < self.crop_ratio[0] <= self.crop_ratio[1], "crop_ratio must be (low, high) > 0"),
             (self.render_size is None or self.render_size >= 8, "render_size must be >= 8 (or None)"),
-            (self.vae_chunk >= 1, "vae_chunk must be >= 1"),
+            (self.vae_chunk in VAE_CHUNK_MODES or (isinstance(self.vae_chunk, int) and not isinstance(self.vae_chunk, bool)
+                                                   and self.vae_chunk >= 1), "vae_chunk must be 'auto', 'all' or an int >= 1"),
+            (0 < self.memory_fraction <= 1, "memory_fraction must be in (0, 1]"),
+            (self.unet_autocast in AUTOCASTS, f"unet_autocast must be one of {', '.join(AUTOCASTS)}"),
+            (self.compile_mode in COMPILE_MODES, f"compile_mode must be one of {', '.join(str(m) for m in COMPILE_MODES)}"),
             (self.encode_chunk is None or self.encode_chunk >= 1, "encode_chunk must be >= 1 (or None)"),
             (self.posterior in ("sample", "mean"), "posterior must be 'sample' or 'mean'"),
         ]
@@ -262,6 +302,65 @@ def native_frame_size(unet: Any, vae: Any) -> int | None:
     return int(sample) * vae_scale_factor(vae) if sample else None
 
 
+def unet_autocast_dtype(setting: str, device: torch.device, weight_dtype: torch.dtype) -> torch.dtype | None:
+    """The ``torch.autocast`` dtype of the UNet call for :attr:`GuidanceConfig.unet_autocast` (None = no autocast).
+
+    ``auto``: bfloat16 on CUDA devices that support it when the weights are float32 (half-precision
+    weights already compute in half precision; autocasting them would copy every weight per call).
+    """
+    if setting == "off":
+        return None
+    if setting == "bfloat16":
+        return torch.bfloat16
+    if setting == "float16":
+        return torch.float16
+    if setting != "auto":
+        raise ConfigError(f"guidance: unet_autocast must be one of {', '.join(AUTOCASTS)}")
+    if device.type == "cuda" and weight_dtype == torch.float32 and torch.cuda.is_bf16_supported():
+        return torch.bfloat16
+    return None
+
+
+def use_sdpa_attention(module: Any) -> int:
+    """Give every attention layer of a diffusers ``module`` PyTorch's fused
+    ``scaled_dot_product_attention`` (``AttnProcessor2_0``) where it has the plain processor.
+
+    Returns how many layers were switched (0 when they already use SDPA, diffusers' default, or
+    the module has no attention processors). Custom processors are left alone.
+    """
+    processors = getattr(module, "attn_processors", None)
+    if not processors:
+        return 0
+    from diffusers.models.attention_processor import AttnProcessor, AttnProcessor2_0
+
+    plain = {name for name, processor in processors.items() if type(processor) is AttnProcessor}
+    if not plain:
+        return 0
+    module.set_attn_processor({name: AttnProcessor2_0() if name in plain else processor for name, processor in processors.items()})
+    return len(plain)
+
+
+def prepare_for_speed(
+    unet: Any, vae: Any, *, channels_last: bool = False, compile: bool = False, compile_mode: str | None = None,
+    compile_backend: str = "inductor",
+) -> None:
+    """The accelerator paths of the frozen prior, applied in place: SDPA attention, channels-last conv
+    weights (only 4-D parameters are converted; the UNet's temporal Conv3d keep theirs) and
+    ``nn.Module.compile`` of the UNet and the VAE encoder (the modules keep their structure and
+    state-dict keys). Idempotent: components shared by several runs are prepared once."""
+    for module in (unet, vae):
+        use_sdpa_attention(module)
+        if channels_last:  # Module.to(memory_format=...) refuses the UNet's 5-D temporal convolutions
+            for param in module.parameters():
+                if param.dim() == 4:
+                    param.data = param.data.contiguous(memory_format=torch.channels_last)
+    if compile:
+        kwargs = {"backend": compile_backend, **({"mode": compile_mode} if compile_mode else {})}
+        for module in (unet, vae.encoder):
+            if getattr(module, "_compiled_call_impl", None) is None:
+                module.compile(**kwargs)
+
+
 @torch.no_grad()
 def encode_prompts(text_encoder: Any, tokenizer: Any, prompts: list[str], device: torch.device, dtype: torch.dtype) -> torch.Tensor:
     """CLIP text embeddings ``(len(prompts), L, D)`` (last hidden state, padded to ``model_max_length``)."""
@@ -344,6 +443,16 @@ class SDSGuidance:
             gc.collect()
             if self.device.type == "cuda":
                 torch.cuda.empty_cache()
+        # ---- the fast paths of an accelerator (each also runs on a CPU)
+        self._chunk_plan: dict[tuple[int, int], int | None] = {}
+        self.notes: list[str] = []
+        """Things the guidance changed on its own during the run (an out-of-memory fallback)."""
+        self.autocast_dtype = unet_autocast_dtype(self.config.unet_autocast, self.device, self.dtype)
+        self.channels_last = self.config.channels_last if self.config.channels_last is not None else self.device.type == "cuda"
+        prepare_for_speed(
+            self.unet, self.vae, channels_last=self.channels_last, compile=self.config.compile,
+            compile_mode=self.config.compile_mode, compile_backend=self.config.compile_backend,
+        )
 
     @classmethod
     def from_pretrained(
@@ -420,21 +529,36 @@ class SDSGuidance:
         ``(mean + std * posterior_noise - shift) * scaling_factor`` (the mean without noise);
         differentiable when gradients are enabled.
         """
-        dist = self.vae.encode((frames * 2.0 - 1.0).to(self.vae.dtype)).latent_dist
+        pixels = (frames * 2.0 - 1.0).to(self.vae.dtype)
+        if self.channels_last:
+            pixels = pixels.contiguous(memory_format=torch.channels_last)
+        dist = self.vae.encode(pixels).latent_dist
         latents = dist.mean.float()
         if posterior_noise is not None:
             latents = latents + dist.std.float() * posterior_noise.to(latents.device)
         return (latents - self.shift_factor) * self.scaling_factor
 
     @torch.no_grad()
-    def predict_noise(self, noisy: torch.Tensor, timestep: torch.Tensor, guidance_scale: float) -> torch.Tensor:
-        """Guided noise estimate ``ε̂ (1, C, F, h, w)`` float32 for noisy latents at ``timestep (1,)``."""
+    def predict_noise_branches(self, noisy: torch.Tensor, timestep: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(ε_u, ε_c)``, each ``(1, C, F, h, w)`` float32: the unconditional and conditional noise
+        estimates of ONE UNet call on the batch ``[noisy, noisy]`` at ``timestep (1,)``.
+
+        Every guidance scale is formed from this pair (:func:`classifier_free_guidance`). The call
+        runs under ``torch.autocast`` when :attr:`autocast_dtype` is set.
+        """
         model_in = torch.cat([noisy, noisy]).to(self.dtype)
         t = timestep.to(self.device)
-        out = self.unet(model_in, t, encoder_hidden_states=self.text_embeddings).sample.float()
+        with torch.autocast(self.device.type, dtype=self.autocast_dtype or torch.float32, enabled=self.autocast_dtype is not None):
+            out = self.unet(model_in, t, encoder_hidden_states=self.text_embeddings).sample
         alpha_bar = self.alphas_cumprod[t].view(-1, 1, 1, 1, 1)
-        eps = epsilon_from_prediction(out, torch.cat([noisy, noisy]), alpha_bar, self.prediction_type)
+        eps = epsilon_from_prediction(out.float(), torch.cat([noisy, noisy]).float(), alpha_bar, self.prediction_type)
         eps_uncond, eps_cond = eps.chunk(2)
+        return eps_uncond, eps_cond
+
+    @torch.no_grad()
+    def predict_noise(self, noisy: torch.Tensor, timestep: torch.Tensor, guidance_scale: float) -> torch.Tensor:
+        """Guided noise estimate ``ε̂ (1, C, F, h, w)`` float32 for noisy latents at ``timestep (1,)``."""
+        eps_uncond, eps_cond = self.predict_noise_branches(noisy, timestep)
         return classifier_free_guidance(eps_uncond, eps_cond, guidance_scale)
 
     @torch.no_grad()
@@ -442,12 +566,25 @@ class SDSGuidance:
         self, latents: torch.Tensor, timestep: torch.Tensor, noise: torch.Tensor, guidance_scale: float
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """``(w(t)(ε̂ - ε), ε̂)``, both ``(1, C, F, h, w)`` float32, for video latents ``(1, C, F, h, w)``."""
+        (gradient, eps_hat), = self.latent_gradients(latents, timestep, noise, [guidance_scale])
+        return gradient, eps_hat
+
+    @torch.no_grad()
+    def latent_gradients(
+        self, latents: torch.Tensor, timestep: torch.Tensor, noise: torch.Tensor, guidance_scales: Sequence[float]
+    ) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """``[(w(t)(ε̂_s - ε), ε̂_s) for s in guidance_scales]`` from ONE UNet call (shapes as
+        :meth:`latent_gradient`)."""
         noise = noise.to(self.device)
         alpha_bar = self.alphas_cumprod[timestep.to(self.device)].view(-1, 1, 1, 1, 1)
         noisy = add_noise(latents.float(), noise, alpha_bar)
-        eps_hat = self.predict_noise(noisy, timestep, guidance_scale)
+        eps_uncond, eps_cond = self.predict_noise_branches(noisy, timestep)
         weight = sds_weight(alpha_bar, self.config.weighting)
-        return sds_gradient(eps_hat, noise, weight), eps_hat
+        pairs = []
+        for scale in guidance_scales:
+            eps_hat = classifier_free_guidance(eps_uncond, eps_cond, float(scale))
+            pairs.append((sds_gradient(eps_hat, noise, weight), eps_hat))
+        return pairs
 
     def _encode_no_grad(self, frames: torch.Tensor, posterior_noise: torch.Tensor | None) -> torch.Tensor:
         chunk = self.config.encode_chunk or frames.shape[0]
@@ -458,51 +595,158 @@ class SDSGuidance:
                 for start in range(0, frames.shape[0], chunk)
             ])
 
-    def frame_gradient(
-        self, frames: torch.Tensor, posterior_noise: torch.Tensor | None, latent_gradient: torch.Tensor
-    ) -> torch.Tensor:
-        """``d(Σ encode(frames) * latent_gradient) / d frames``, re-encoding ``vae_chunk`` frames at a time.
+    def _encoder_graph(self, frames: torch.Tensor, posterior_noise: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(leaf, latents)``: frames ``(n, 3, S, S)`` as a fresh leaf and their latents WITH the graph."""
+        leaf = frames.detach().requires_grad_(True)
+        with torch.enable_grad():
+            return leaf, self.encode(leaf, posterior_noise)
 
-        ``frames``: ``(F, 3, S, S)`` (detached), ``latent_gradient``: ``(F, C, h, w)``. Each chunk's
+    def frame_gradients(
+        self,
+        frames: torch.Tensor,
+        posterior_noise: torch.Tensor | None,
+        latent_gradients: Sequence[torch.Tensor],
+        chunk: int | None,
+        graph: tuple[torch.Tensor, torch.Tensor] | None = None,
+    ) -> list[torch.Tensor]:
+        """``[d(Σ encode(frames) * g) / d frames for g in latent_gradients]``, each ``(F, 3, S, S)``.
+
+        ``frames``: ``(F, 3, S, S)`` (detached); each ``g``: ``(F, C, h, w)``. All gradients are
+        vector-Jacobian products of ONE encoder graph: ``graph`` (from the one-graph encode) when
+        given, else the frames are re-encoded ``chunk`` at a time with gradient and each chunk's
         graph is freed before the next is built, so memory holds one chunk's activations.
         """
-        grad = torch.empty_like(frames)
-        chunk = self.config.vae_chunk
+        count = len(latent_gradients)
+        if graph is not None:
+            leaf, latents = graph
+            return [
+                torch.autograd.grad(latents, leaf, grad_outputs=g.to(latents.dtype), retain_graph=index < count - 1)[0]
+                for index, g in enumerate(latent_gradients)
+            ]
+        grads = [torch.empty_like(frames) for _ in range(count)]
+        chunk = chunk or frames.shape[0]
         # A loop over chunks (not over single frames): it is what bounds the VAE's backward memory.
         for start in range(0, frames.shape[0], chunk):
             stop = min(start + chunk, frames.shape[0])
-            leaf = frames[start:stop].detach().requires_grad_(True)
-            with torch.enable_grad():
-                latents = self.encode(leaf, None if posterior_noise is None else posterior_noise[start:stop])
-                torch.autograd.backward(latents, grad_tensors=latent_gradient[start:stop].to(latents.dtype))
-            grad[start:stop] = leaf.grad
-        return grad
+            leaf, latents = self._encoder_graph(frames[start:stop], None if posterior_noise is None else posterior_noise[start:stop])
+            for index, g in enumerate(latent_gradients):
+                grads[index][start:stop] = torch.autograd.grad(
+                    latents, leaf, grad_outputs=g[start:stop].to(latents.dtype), retain_graph=index < count - 1
+                )[0]
+        return grads
+
+    def frame_gradient(
+        self, frames: torch.Tensor, posterior_noise: torch.Tensor | None, latent_gradient: torch.Tensor
+    ) -> torch.Tensor:
+        """:meth:`frame_gradients` of one latent gradient, re-encoding in chunks of ``vae_chunk``
+        (all frames at once unless it is an int)."""
+        chunk = self.config.vae_chunk if isinstance(self.config.vae_chunk, int) else None
+        return self.frame_gradients(frames, posterior_noise, [latent_gradient], chunk)[0]
+
+    # ---- memory plan of the encoder graph
+
+    def vae_chunk_for(self, num_frames: int, size: int) -> int | None:
+        """The encoder-graph plan for ``num_frames`` frames of ``size`` px: None = one graph, else
+        the frames per re-encoded chunk (see :attr:`GuidanceConfig.vae_chunk`)."""
+        setting = self.config.vae_chunk
+        if setting == "all":
+            return None
+        if not isinstance(setting, str):
+            return int(setting)
+        key = (num_frames, size)
+        if key not in self._chunk_plan:
+            from ..cost.memory import available_memory, choose_vae_chunk, encoder_graph_bytes
+
+            available = available_memory(self.device)
+            if available is None:
+                self._chunk_plan[key] = None
+            else:
+                per_frame = encoder_graph_bytes(self.vae, 1, size, self.vae.dtype)
+                self._chunk_plan[key] = choose_vae_chunk(num_frames, per_frame, available, self.config.memory_fraction)
+        return self._chunk_plan[key]
+
+    def _chunks_after_out_of_memory(self, num_frames: int, size: int) -> int:
+        """After the one-graph pass ran out of memory: plan chunks from the memory now free (min 1)."""
+        gc.collect()
+        if self.device.type == "cuda":
+            torch.cuda.empty_cache()
+        from ..cost.memory import available_memory, choose_vae_chunk, encoder_graph_bytes
+
+        available = available_memory(self.device) or 0
+        per_frame = encoder_graph_bytes(self.vae, 1, size, self.vae.dtype)
+        chunk = choose_vae_chunk(num_frames, per_frame, available, self.config.memory_fraction)
+        chunk = max(1, min(num_frames - 1, chunk if chunk is not None else num_frames // 2))
+        self._chunk_plan[(num_frames, size)] = chunk
+        self.notes.append(f"the VAE graph of {num_frames} frames did not fit in memory; re-encoding {chunk} at a time")
+        return chunk
 
     # ---- a step
 
     def guide(self, frames: torch.Tensor, draws: SDSDraws, guidance_scale: float | None = None) -> GuidanceResult:
         """One SDS step with given random ``draws`` (see :meth:`sample_draws`)."""
+        scale = self.config.guidance_scale if guidance_scale is None else float(guidance_scale)
+        return self.guide_scales(frames, draws, [scale])[0]
+
+    def guide_scales(self, frames: torch.Tensor, draws: SDSDraws, guidance_scales: Sequence[float]) -> list[GuidanceResult]:
+        """One SDS step at several guidance scales: ONE augmentation, encode and guided UNet call;
+        then one vector-Jacobian product of the encoder graph per scale.
+
+        Returns one :class:`GuidanceResult` per scale, each exactly what :meth:`guide` returns at
+        that scale with the same ``draws`` (LiveSketch's local pass at 30 and global pass at 40
+        from a single UNet call: the ``fused`` passes of the optimiser).
+        """
         if frames.dim() != 4 or frames.shape[1] != 3 or frames.shape[0] < 1:
             raise InputError(f"frames must be (F, 3, H, W) with F >= 1, got {tuple(frames.shape)}")
-        scale = self.config.guidance_scale if guidance_scale is None else float(guidance_scale)
+        if not guidance_scales:
+            raise ConfigError("guide_scales needs at least one guidance scale")
         augmented = self.prepare_frames(frames, draws)
+        wants_grad = augmented.requires_grad and torch.is_grad_enabled()
+        count, size = augmented.shape[0], augmented.shape[-1]
+        chunk = self.vae_chunk_for(count, size) if wants_grad else None
+        if wants_grad and chunk is None:
+            try:
+                return self._step(augmented, draws, guidance_scales, wants_grad, chunk=None)
+            except torch.OutOfMemoryError:
+                pass  # leave the handler first, so the failed attempt's tensors can be freed
+            chunk = self._chunks_after_out_of_memory(count, size)
+        return self._step(augmented, draws, guidance_scales, wants_grad, chunk)
+
+    def _step(
+        self, augmented: torch.Tensor, draws: SDSDraws, guidance_scales: Sequence[float], wants_grad: bool, chunk: int | None
+    ) -> list[GuidanceResult]:
         pixels = augmented.detach()
         posterior = None if draws.posterior_noise is None else draws.posterior_noise.to(self.device)
-        latents = self._encode_no_grad(pixels, posterior)
-        gradient, eps_hat = self.latent_gradient(frames_to_video_latents(latents), draws.timestep, draws.noise, scale)
-        residual = (eps_hat - draws.noise.to(self.device)).pow(2).mean()
-        terms = {
-            "sds": float(residual),
-            "t": float(draws.timestep[0]),
-            "sds_grad": float(gradient.pow(2).mean().sqrt()),
-        }
-        if not (augmented.requires_grad and torch.is_grad_enabled()):
-            return GuidanceResult(loss=residual.detach(), terms=terms)
-        pixel_grad = self.frame_gradient(pixels, posterior, video_latents_to_frames(gradient))
-        surrogate = latent_surrogate(augmented, pixel_grad)
-        # Value = the monitoring residual; gradient = exactly the SDS gradient w.r.t. the frames.
-        loss = surrogate - surrogate.detach() + residual.detach()
-        return GuidanceResult(loss=loss, terms=terms)
+        graph = self._encoder_graph(pixels, posterior) if wants_grad and chunk is None else None
+        latents = graph[1].detach() if graph is not None else self._encode_no_grad(pixels, posterior)
+        pairs = self.latent_gradients(frames_to_video_latents(latents), draws.timestep, draws.noise, guidance_scales)
+        noise = draws.noise.to(self.device)
+        residuals, all_terms = [], []
+        for gradient, eps_hat in pairs:
+            residual = (eps_hat - noise).pow(2).mean()
+            residuals.append(residual)
+            all_terms.append({
+                "sds": float(residual),
+                "t": float(draws.timestep[0]),
+                "sds_grad": float(gradient.pow(2).mean().sqrt()),
+            })
+        if not wants_grad:
+            return [GuidanceResult(loss=residual.detach(), terms=terms) for residual, terms in zip(residuals, all_terms)]
+        pixel_grads = self.frame_gradients(
+            pixels, posterior, [video_latents_to_frames(gradient) for gradient, _ in pairs], chunk, graph=graph
+        )
+        del graph
+        results = []
+        for pixel_grad, residual, terms in zip(pixel_grads, residuals, all_terms):
+            surrogate = latent_surrogate(augmented, pixel_grad)
+            # Value = the monitoring residual; gradient = exactly the SDS gradient w.r.t. the frames.
+            results.append(GuidanceResult(loss=surrogate - surrogate.detach() + residual.detach(), terms=terms))
+        return results
+
+    def at_scales(
+        self, frames: torch.Tensor, step: int, guidance_scales: Sequence[float], *, generator: torch.Generator | None = None
+    ) -> list[GuidanceResult]:
+        """:meth:`guide_scales` with draws from ``generator`` (one set of draws for every scale)."""
+        return self.guide_scales(frames, self.sample_draws(frames, generator), guidance_scales)
 
     def __call__(
         self,

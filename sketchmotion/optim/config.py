@@ -1,7 +1,8 @@
 """Optimisation settings, the composed run configuration and the named presets.
 
 Defaults follow LiveSketch and the paper: 1000 steps, 24 frames, 256 px render, local path lr 0.005
-with guidance 30, global path lr 1e-4 with guidance 40, Adam (0.9, 0.9, eps 1e-6), LiveSketch's
+with guidance 30, global path lr 1e-4 with guidance 40 (both from one fused pass per step;
+``passes="two"`` runs LiveSketch's two passes), Adam (0.9, 0.9, eps 1e-6), LiveSketch's
 warm-up-then-exponential-decay schedule, λ_len 0.1, λ_area 1e-5, λ_arap 0.1.
 """
 
@@ -19,7 +20,7 @@ from ..guidance import GuidanceConfig
 from ..losses import LossConfig
 from ..motion import MotionConfig
 
-PASSES = ("two", "single")
+PASSES = ("two", "fused", "single")
 """Values of :attr:`OptimConfig.passes`."""
 OPTIMIZERS = ("adam", "tensorwise-adam")
 """Values of :attr:`OptimConfig.optimizer`."""
@@ -37,10 +38,14 @@ class OptimConfig:
     """Frames of the animation (ModelScope was trained on 16-24)."""
     render_size: int = 256
     """Side in px of the frames given to the guidance."""
-    passes: Literal["two", "single"] = "two"
+    passes: Literal["two", "fused", "single"] = "fused"
     """``two``: a local pass (guidance ``guidance_scale_local``, local optimiser) and a global pass
-    (``guidance_scale_global``, global optimiser) per step, as LiveSketch does; ``single``: one
-    guidance call per step updating both paths."""
+    (``guidance_scale_global``, global optimiser) per step, as LiveSketch does; ``fused``: the two
+    passes from ONE render, set of draws and guided UNet call (ε_u, ε_c give both scales): the
+    local path gets the gradient at ``guidance_scale_local``, the global path at
+    ``guidance_scale_global``, both from the same pose (0.62 of the FLOPs of ``two``; the
+    default: through the toy prior it moves sketches as ``two`` does, ``bench/toy_prior.py --grid
+    passes``); ``single``: one guidance call at ``guidance_scale_local`` updating both paths."""
     lr_local: float = 0.005
     """Base learning rate of the local path (and the shared backbone)."""
     lr_global: float = 1e-4

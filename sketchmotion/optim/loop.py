@@ -1,7 +1,9 @@
 """The optimisation loop: one short function that reads top to bottom.
 
 schedule -> render -> losses (a dict of named terms) -> backward -> clip -> step -> zero grad ->
-log -> checkpoint. Progress leaves through a callback, so the library never imports rich.
+log -> checkpoint. Per step: LiveSketch's two passes (local, then global, each its own draws and
+guidance scale), a single pass, or the two passes fused into one (one render and guidance call
+whose two scales give each path its gradient; see :func:`optimise`). Progress leaves through a callback, so the library never imports rich.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import torch
 
 from ..conventions import REFERENCE_CANVAS
 from ..errors import NonFiniteLossError
-from ..guidance.base import Guidance
+from ..guidance.base import Guidance, guide_at_scales
 from ..motion import PathOptimizers
 from ..render import coverage_to_rgb, rasterize
 from ..runs.folder import RunFolder, load_checkpoint, save_checkpoint as write_checkpoint
@@ -182,6 +184,33 @@ def optimise(
         if config.passes == "two"
         else [("both", config.guidance_scale_local, None)]
     )
+    path_params = [[p for group in optimizer.param_groups for p in group["params"]] for optimizer in (opt_local, opt_global)]
+
+    def fused_pass(step: int, edge: float, logged: dict[str, float]) -> None:
+        """ONE render, guidance call and graph; each path gets the gradient at its own scale."""
+        out = model()
+        frames = render(out.points, edge)
+        scales = (config.guidance_scale_local, config.guidance_scale_global)
+        guided = guide_at_scales(guidance, frames, step, scales, generator=generator)
+        regular = _merge(regularizers, out.points, out.affine) if regularizers and not schedule_paper else {}
+        totals = []
+        for result, suffix in zip(guided, ("", "_global")):
+            terms = {"guidance": result.loss, **regular}
+            _check_finite(terms, step, run_dir)
+            totals.append(sum(terms.values()))
+            logged.update({f"{name}{suffix}": float(value) for name, value in result.terms.items()})
+        logged.update({name: float(value.detach()) for name, value in regular.items()})
+        # Both gradients first (two vector-Jacobian products of one graph), then both updates: an
+        # update in between would change parameters the second product still needs.
+        gradients = [
+            torch.autograd.grad(total, params, retain_graph=index == 0, allow_unused=True) if params else ()
+            for index, (total, params) in enumerate(zip(totals, path_params))
+        ]
+        for params, grads, optimizer in zip(path_params, gradients, (opt_local, opt_global)):
+            for param, grad in zip(params, grads):
+                param.grad = grad
+            clip(params)
+            optimizer.step()
 
     interrupt = _InterruptFlag()
     step = start_step
@@ -197,30 +226,34 @@ def optimise(
             edge = config.edge_start + (config.edge_end - config.edge_start) * progress
             logged: dict[str, float] = {}
 
-            for pass_name, guidance_scale, optimizer in passes:
+            if config.passes == "fused":
                 optimizers.zero_grad()
-                # ---- render and losses
-                out = model()
-                frames = render(out.points, edge)
-                guided = guidance(frames, step, guidance_scale=guidance_scale, generator=generator)
-                terms = {"guidance": guided.loss}
-                if regularizers and not schedule_paper:
-                    terms.update(_merge(regularizers, out.points, out.affine))
-                _check_finite(terms, step, run_dir)
-                # ---- backward, clip, step
-                sum(terms.values()).backward()
-                if optimizer is None:
-                    clip(model.parameters())
-                    optimizers.step()
-                else:
-                    clip(p for group in optimizer.param_groups for p in group["params"])
-                    optimizer.step()
-                suffix = "" if pass_name in ("local", "both") else "_global"
-                for name, value in terms.items():
-                    if name != "guidance":
-                        logged[f"{name}{suffix}"] = float(value.detach())
-                for name, value in guided.terms.items():
-                    logged[f"{name}{suffix}"] = float(value)
+                fused_pass(step, edge, logged)
+            else:
+                for pass_name, guidance_scale, optimizer in passes:
+                    optimizers.zero_grad()
+                    # ---- render and losses
+                    out = model()
+                    frames = render(out.points, edge)
+                    guided = guidance(frames, step, guidance_scale=guidance_scale, generator=generator)
+                    terms = {"guidance": guided.loss}
+                    if regularizers and not schedule_paper:
+                        terms.update(_merge(regularizers, out.points, out.affine))
+                    _check_finite(terms, step, run_dir)
+                    # ---- backward, clip, step
+                    sum(terms.values()).backward()
+                    if optimizer is None:
+                        clip(model.parameters())
+                        optimizers.step()
+                    else:
+                        clip(p for group in optimizer.param_groups for p in group["params"])
+                        optimizer.step()
+                    suffix = "" if pass_name in ("local", "both") else "_global"
+                    for name, value in terms.items():
+                        if name != "guidance":
+                            logged[f"{name}{suffix}"] = float(value.detach())
+                    for name, value in guided.terms.items():
+                        logged[f"{name}{suffix}"] = float(value)
             optimizers.zero_grad()
 
             # ---- the paper's second stage: refine the guided points on LA + ARAP + fidelity

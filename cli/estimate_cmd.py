@@ -1,0 +1,133 @@
+"""``sketchmotion estimate``: what a run costs before it starts (FLOPs, memory, seconds on named GPUs)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.table import Table
+
+from .animate_cmd import _SETTINGS_OF_OPTION, _given, parse_vae_chunk
+from .choices import PRESET_HELP, DType, MotionKind, Passes, Preset
+from .common import console, err_console, fail, guarded
+
+_PART_ROWS = (
+    ("unet", "UNet"),
+    ("vae_encode", "VAE encode"),
+    ("vae_backward", "VAE backward"),
+    ("render", "rasterizer"),
+    ("motion", "motion network"),
+    ("regularizers", "regularisers"),
+)
+
+
+def estimate(
+    ctx: typer.Context,
+    sketch: Annotated[Path, typer.Argument(help="Input SVG sketch (its strokes set the rasterizer's and the motion network's cost).", dir_okay=False, show_default=False)],
+    frames: Annotated[Optional[int], typer.Option(help="Number of frames (default 24).", min=2, max=128, show_default=False)] = None,
+    size: Annotated[int, typer.Option(help="Render size in px of the frames given to the guidance.", min=8, max=2048)] = 256,
+    passes: Annotated[Optional[Passes], typer.Option(help="two (LiveSketch), fused (both paths from one UNet call) or single; default: the preset's.", show_default=False)] = None,
+    steps: Annotated[Optional[int], typer.Option(help="Optimisation steps (preset default: 1000; fast: 200).", min=0, show_default=False)] = None,
+    model: Annotated[str, typer.Option(help="Text-to-video model: hub id (the default's configs ship with sketchmotion; another must be in the Hugging Face cache), local folder, or 'toy'.")] = "ali-vilab/text-to-video-ms-1.7b",
+    dtype: Annotated[DType, typer.Option(help="Precision of the prior's weights: auto = float16 (what a CUDA run uses).")] = DType.auto,
+    preset: Annotated[Preset, typer.Option(help=PRESET_HELP)] = Preset.paper,
+    motion: Annotated[MotionKind, typer.Option(help="Motion network: livesketch (the paper's) or field.")] = MotionKind.livesketch,
+    vae_chunk: Annotated[str, typer.Option(help="VAE graph for the backward: auto (one graph when it fits in the device's memory, else chunks), all (one graph), or N frames re-encoded at a time.")] = "auto",
+    utilisation: Annotated[float, typer.Option(help="Share of each GPU's peak throughput assumed sustained, in (0, 1].")] = 0.4,
+    json_path: Annotated[Optional[Path], typer.Option("--json", help="Also write the estimate as JSON to this file.", dir_okay=False)] = None,
+) -> None:
+    """Count the FLOPs of every part of one step and of the whole run, the memory, and the seconds
+    per animation on named GPUs, on the meta device (no weights, no download)."""
+    from sketchmotion.estimate import estimate_run
+    from sketchmotion.io import atomic_write_text
+    from sketchmotion.optim import RunConfig
+    from sketchmotion.optim.model_defaults import apply_model_defaults, describe_applied
+
+    if not sketch.is_file():
+        raise fail(f"sketch not found: {sketch}")
+    if not 0 < utilisation <= 1:
+        raise fail(f"--utilisation must be in (0, 1], got {utilisation:g}")
+    chunk = parse_vae_chunk(vae_chunk)
+    config = RunConfig().with_overrides({
+        "sketch": str(sketch), "model": model, "dtype": dtype.value, "preset": preset.value, "motion_kind": motion.value,
+        "optim.steps": steps, "optim.num_frames": frames, "optim.render_size": size,
+        "optim.passes": passes.value if passes is not None else None, "guidance.vae_chunk": chunk,
+    })
+    # as `animate` does: a model folder that records its own settings (--model toy) fills what is unset
+    given = [key for option, keys in _SETTINGS_OF_OPTION.items() if option in ctx.params and _given(ctx, option) for key in keys]
+    config, applied = apply_model_defaults(config, given=given, preset_chosen=_given(ctx, "preset"))
+    if applied:
+        err_console.print(f"[cyan]{describe_applied(model, applied)}[/]", highlight=False)
+
+    result = estimate_run(config, vae_chunk=chunk, utilisation=utilisation)
+    _print_tables(result)
+    if json_path is not None:
+        atomic_write_text(json_path, result.to_json() + "\n")
+        console.print(f"wrote {json_path}")
+
+
+def _millions(count: int) -> str:
+    return f"{count / 1e6:,.1f} M" if count >= 1e5 else f"{count:,}"
+
+
+def _print_tables(result) -> None:
+    from sketchmotion.estimate import format_bytes, format_flops, format_seconds
+
+    mode = "one graph" if result.vae_mode == "one_graph" else f"chunks of {result.vae_chunk}"
+    parts = Table(
+        title=f"{result.model}: one step, {result.passes} passes, {result.num_frames} frames, VAE {mode} "
+              f"({result.frame_size} px frames, {result.latent_size}² latents, {result.dtype})",
+        title_justify="left",
+    )
+    for column in ("part", "per step", "share", "params", f"weights ({result.dtype})"):
+        parts.add_column(column, justify="left" if column == "part" else "right")
+    total = result.flops_per_step["total"] or 1
+    weights, params = result.memory["weights"], result.parameters
+    extra = {
+        "unet": (_millions(params["unet"]), format_bytes(weights["unet"])),
+        "vae_encode": (f"{_millions(params['vae_encoder'])} of {_millions(params['vae'])}", format_bytes(weights["vae"])),
+        "motion": (_millions(params["motion"]), f"{format_bytes(result.memory['motion_state'])} state"),
+    }
+    for key, label in _PART_ROWS:
+        flops = result.flops_per_step[key]
+        param_text, weight_text = extra.get(key, ("", ""))
+        parts.add_row(label, format_flops(flops), f"{100 * flops / total:.1f} %", param_text, weight_text)
+    parts.add_row(
+        "text encoder", f"{format_flops(result.prompt_encoding)} once", "", _millions(params["text_encoder"]),
+        f"{format_bytes(weights['text_encoder'])}, released",
+    )
+    parts.add_row("[bold]total[/]", f"[bold]{format_flops(result.flops_per_step['total'])}[/]", "100 %", "",
+                  f"{format_bytes(weights['resident'])} resident")
+    console.print(parts)
+    console.print(
+        f"per animation: {format_flops(result.flops_per_animation, digits=3)} for {result.steps} steps", highlight=False
+    )
+
+    gpus = Table(title=f"seconds per animation at {result.utilisation * 100:g} % of peak (vae-chunk {result.vae_setting})",
+                 title_justify="left")
+    for column in ("GPU", "memory", "VAE mode", "time", "peak", "fits"):
+        gpus.add_column(column, justify="left" if column in ("GPU", "VAE mode") else "right")
+    for name, info in result.gpus.items():
+        chosen = "one graph" if info["vae_mode"] == "one_graph" else f"chunks of {info['vae_chunk']}"
+        gpus.add_row(name, f"{info['memory'] / 2**30:g} GiB", chosen, format_seconds(info["seconds"]), format_bytes(info["peak"]),
+                     "yes" if info["fits"] else "[red]no[/]")
+    console.print(gpus)
+
+    modes = Table(title="VAE modes", title_justify="left")
+    for column in ("mode", "per step", "VAE graph", "peak"):
+        modes.add_column(column, justify="left" if column == "mode" else "right")
+    for key, label in (("one_graph", "one graph"), ("chunked", f"chunks of {result.memory['chunked']['chunk']}")):
+        memory = result.memory[key]
+        modes.add_row(label, format_flops(result.flops_by_mode[key]["total"]), format_bytes(memory["vae_graph"]), format_bytes(memory["peak"]))
+    console.print(modes)
+    console.print(
+        f"peak = resident weights ({format_bytes(weights['resident'])}) + motion-network state "
+        f"({format_bytes(result.memory['motion_state'])}) + the mode's activations",
+        highlight=False,
+    )
+    console.print(result.one_line(), highlight=False)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("estimate", help="What a run costs before it starts: FLOPs per part, memory and seconds on named GPUs.")(guarded(estimate))
