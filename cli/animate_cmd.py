@@ -13,7 +13,9 @@ from .common import console, err_console, fail, guarded
 
 
 def _terms_text(terms: dict[str, float]) -> str:
-    keep = [k for k in ("sds", "target", "length", "area", "arap", "fidelity") if k in terms]
+    # the scene's SDS, each object's (sds_<id>), then the regularisers
+    objects = [k for k in terms if k.startswith("sds_") and not k.startswith("sds_grad") and not k.endswith("_global")]
+    keep = [k for k in ("sds", *objects, "target", "length", "area", "arap", "fidelity") if k in terms]
     return "  ".join(f"{k} {terms[k]:.3g}" for k in keep)
 
 
@@ -28,6 +30,28 @@ _SETTINGS_OF_OPTION = {
     "checkpoint_every": ("optim.checkpoint_every",),
 }
 """The run settings each option sets: what a model folder's own defaults must not override when given."""
+
+
+def parse_object_prompts(values: list[str]) -> dict[str, str]:
+    """``--object ID=PROMPT`` (repeatable) -> ``{id: prompt}`` (a red one-line error for a malformed or repeated one)."""
+    prompts: dict[str, str] = {}
+    for value in values:
+        name, sep, text = value.partition("=")
+        name, text = name.strip(), text.strip()
+        if not sep or not name or not text:
+            raise fail(f"--object takes ID=PROMPT (e.g. --object kite=\"moving left\"), got {value!r}")
+        if name in prompts:
+            raise fail(f"--object {name} is given twice")
+        prompts[name] = text
+    return prompts
+
+
+def check_objects_option(value: str) -> None:
+    """``--objects``: a mode of :data:`sketchmotion.svg.objects.OBJECT_MODES` or an existing JSON file."""
+    from sketchmotion.svg.objects import OBJECT_MODES
+
+    if value not in OBJECT_MODES and not Path(value).is_file():
+        raise fail(f"--objects must be one of {', '.join(OBJECT_MODES)} or a JSON file; {value!r} is neither")
 
 
 def parse_vae_chunk(value: str) -> str | int:
@@ -95,6 +119,8 @@ def animate(
     negative_prompt: Annotated[str, typer.Option(help="Prompt for the unconditional branch of classifier-free guidance.")] = "",
     canvas: Annotated[int, typer.Option(help="Canvas size in px the sketch is fitted into.", min=16, max=4096)] = 256,
     fit: Annotated[Fit, typer.Option(help=FIT_HELP)] = Fit.content,
+    objects: Annotated[Optional[str], typer.Option(help="Objects of the drawing, each with its own global motion and ARAP mesh: none (one object), groups (the SVG's named <g> / top-level elements), auto (strokes that touch) or FILE.json; default groups with --object, else none.", show_default=False)] = None,
+    object_prompt: Annotated[Optional[List[str]], typer.Option("--object", help="ID=PROMPT: guide this object, rendered alone, by its own prompt (repeatable; PROMPT is then optional).", show_default=False)] = None,
     max_segment_length: Annotated[Optional[float], typer.Option(help="Subdivide segments longer than this (canvas px) for more control points.", min=1)] = None,
     checkpoint_every: Annotated[int, typer.Option(help="Write a checkpoint every N steps.", min=1)] = 50,
     export_size: Annotated[int, typer.Option(help="Width in px of exported raster outputs.", min=16, max=4096)] = 512,
@@ -111,8 +137,13 @@ def animate(
             raise fail("missing SKETCH (an SVG file), or --resume RUN_DIR")
         if not sketch.is_file():
             raise fail(f"sketch not found: {sketch}")
-        if target is None and not prompt:
-            raise fail("missing PROMPT (or --target TARGET for target-video guidance)")
+        prompts_by_object = parse_object_prompts(object_prompt or [])
+        if target is None and not prompt and not prompts_by_object:
+            raise fail("missing PROMPT (or --object ID=PROMPT, or --target TARGET for target-video guidance)")
+        if target is not None and prompts_by_object:
+            raise fail("--object prompts guide by text; they cannot be combined with --target")
+        if objects is not None:
+            check_objects_option(objects)
         if target is not None and not target.is_file():
             raise fail(f"target not found: {target}")
         if t_min >= t_max:
@@ -128,6 +159,7 @@ def animate(
             "target": str(target) if target else None, "model": model, "revision": revision, "offline": offline,
             "device": device.value, "dtype": dtype.value, "canvas_size": canvas, "fit": fit.value,
             "max_segment_length": max_segment_length, "fps": fps, "motion_kind": motion.value, "preset": preset.value,
+            "objects": objects, "object_prompts": prompts_by_object or None,
             "optim.steps": steps, "optim.num_frames": frames, "optim.render_size": size, "optim.seed": seed,
             "optim.checkpoint_every": checkpoint_every, "optim.regularizer_schedule": schedule.value,
             "optim.passes": passes.value if passes is not None else None,

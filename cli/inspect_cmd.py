@@ -17,12 +17,17 @@ from .choices import FIT_HELP, Fit
 from .common import console, err_console, guarded
 
 MAX_STROKE_ROWS = 40
+MAX_OBJECT_ROWS = 40
+OBJECTS_HELP = (
+    "How strokes form objects (each gets its own mesh): groups (the SVG's outermost named <g>, else each "
+    "top-level element), none (one object), auto (strokes that touch or nearly touch), or an objects .json file."
+)
 _PICTURE_NAMES = ", ".join(RUN_PICTURES[:-1]) + f" and {RUN_PICTURES[-1]}"
 
 
 def register(app: typer.Typer) -> None:
     """Add the ``inspect`` command to the application."""
-    app.command("inspect", help="Show the strokes, control points, Delaunay mesh and canvas mapping of an SVG sketch.")(inspect)
+    app.command("inspect", help="Show the strokes, objects, control points, Delaunay mesh and canvas mapping of an SVG sketch.")(inspect)
 
 
 @guarded
@@ -48,12 +53,15 @@ def inspect(
     pictures: Annotated[
         bool, typer.Option("--pictures", help=f"Run folder: (re)write {_PICTURE_NAMES} into it.")
     ] = False,
+    objects: Annotated[
+        str, typer.Option("--objects", metavar="groups|none|auto|FILE.json", help=OBJECTS_HELP)
+    ] = "groups",
 ) -> None:
-    """Show the strokes, control points, Delaunay mesh and canvas mapping of an SVG sketch, or summarise a run folder."""
+    """Show the strokes, objects, control points, Delaunay mesh and canvas mapping of an SVG sketch, or summarise a run folder."""
     if target.is_dir():
         _inspect_run(target, as_json, pictures)
         return
-    _inspect_svg(target, output, as_json, canvas, max_segment_length, size, fit.value)
+    _inspect_svg(target, output, as_json, canvas, max_segment_length, size, fit.value, objects)
 
 
 def _inspect_run(run_dir: Path, as_json: bool, pictures: bool) -> None:
@@ -123,16 +131,17 @@ def _inspect_run(run_dir: Path, as_json: bool, pictures: bool) -> None:
 def _inspect_svg(
     path: Path, output: Path | None, as_json: bool, canvas: int, max_segment_length: float | None, size: int | None,
     fit: str = "content",
+    objects: str = "groups",
 ) -> None:
-    from sketchmotion.geometry.mesh import delaunay_triangles
     from sketchmotion.svg.mesh_picture import PICTURE_FORMATS, write_mesh_picture
+    from sketchmotion.svg.objects import assign_objects, sketch_triangles
     from sketchmotion.svg.reader import load_sketch
     from sketchmotion.svg.summary import sketch_summary
 
     if output is not None and output.suffix.lower() not in PICTURE_FORMATS:
         raise InputError(f"the picture must be .png or .svg, got {output.name!r}")
-    sketch = load_sketch(path, canvas_size=canvas, max_segment_length=max_segment_length, fit=fit)
-    triangles = delaunay_triangles(sketch.points)
+    sketch = assign_objects(load_sketch(path, canvas_size=canvas, max_segment_length=max_segment_length, fit=fit), objects)
+    triangles = sketch_triangles(sketch)
     summary = sketch_summary(sketch, triangles)
     if output is not None:
         write_mesh_picture(sketch, output, size=size, triangles=triangles)
@@ -154,7 +163,9 @@ def _print_tables(summary: dict[str, Any]) -> None:
     overview.add_row("strokes", f"{summary['strokes']} ({summary['closed_strokes']} closed)")
     overview.add_row("segments", f"{summary['segments']} cubic")
     overview.add_row("control points", f"{summary['control_points']} ({summary['anchors']} anchors, {summary['handles']} handles)")
-    overview.add_row("triangles", f"{summary['triangles']} (Delaunay of the control points)")
+    mesh = "Delaunay of the control points" if len(summary["objects"]) == 1 else "Delaunay of each object's control points"
+    overview.add_row("objects", str(len(summary["objects"])))
+    overview.add_row("triangles", f"{summary['triangles']} ({mesh})")
     overview.add_row("canvas", f"{summary['canvas_size']} x {summary['canvas_size']} px")
     vb = " ".join(f"{v:g}" for v in mapping["view_box"])
     size = f", width {mapping['width']}, height {mapping['height']}" if mapping["width"] or mapping["height"] else ""
@@ -181,8 +192,28 @@ def _print_tables(summary: dict[str, Any]) -> None:
     if len(details) > MAX_STROKE_ROWS:
         strokes.caption = f"… and {len(details) - MAX_STROKE_ROWS} more strokes (use --json for all)"
     console.print(strokes)
+
+    objects = Table(title="objects (each has its own mesh)", title_justify="left")
+    for name, justify in (("object", "left"), ("strokes", "left"), ("triangles", "right"), ("points", "right")):
+        objects.add_column(name, justify=justify)  # type: ignore[arg-type]
+    for row in summary["objects"][:MAX_OBJECT_ROWS]:
+        objects.add_row(escape(row["id"]), _index_ranges(row["strokes"]), str(row["triangles"]), str(row["points"]))
+    if len(summary["objects"]) > MAX_OBJECT_ROWS:
+        objects.caption = f"… and {len(summary['objects']) - MAX_OBJECT_ROWS} more objects (use --json for all)"
+    console.print(objects)
     if summary["warnings"]:
         for warning in summary["warnings"]:
             console.print(f"[yellow]warning:[/] {escape(warning)}", highlight=False, soft_wrap=True)
     else:
         console.print("no warnings", style="green")
+
+
+def _index_ranges(indices: list[int]) -> str:
+    """``[0, 1, 2, 5, 7, 8]`` -> ``"0-2, 5, 7-8"`` (ascending stroke indices)."""
+    runs: list[list[int]] = []
+    for index in indices:
+        if runs and index == runs[-1][1] + 1:
+            runs[-1][1] = index
+        else:
+            runs.append([index, index])
+    return ", ".join(str(first) if first == last else f"{first}-{last}" for first, last in runs)

@@ -67,10 +67,13 @@ def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callabl
             config.target, sketch, num_frames=config.optim.num_frames, size=config.optim.render_size, device=device,
             render=render,
         )
-    if not config.prompt:
+    prompts = object_prompts(config, sketch)
+    if not config.prompt and not prompts:
         raise ConfigError("a prompt is required (or --target for target-video guidance)")
     from .guidance import SDSGuidance
 
+    if prompts:
+        return _object_views(config, sketch, device, log, components, prompts)
     if components is not None:
         if components.device != device:
             raise ConfigError(f"the loaded model is on {components.device}, the run wants {device}")
@@ -92,6 +95,73 @@ def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callabl
     if line:
         log(line)
     return guidance
+
+
+def object_prompts(config: RunConfig, sketch) -> dict[str, str]:
+    """The run's prompt per object id: the objects file's ``prompts``, then ``config.object_prompts``.
+
+    Raises:
+        InputError: a prompt for an object the sketch does not have (naming the ones it has), or,
+            without a scene prompt, an object left without one.
+    """
+    from .errors import InputError
+    from .svg.objects import read_object_prompts
+
+    prompts: dict[str, str] = {}
+    if config.objects and config.objects not in ("none", "groups", "auto"):
+        prompts.update(read_object_prompts(config.objects))
+    prompts.update(config.object_prompts)
+    if not prompts:
+        return {}
+    ids = [obj.id for obj in sketch.objects]
+    unknown = [name for name in prompts if name not in ids]
+    if unknown:
+        raise InputError(f"no object {', '.join(repr(n) for n in unknown)} in the sketch; its objects are: {', '.join(ids)}")
+    missing = [name for name in ids if name not in prompts]
+    if missing and not config.prompt:
+        raise InputError(
+            f"object(s) {', '.join(missing)} have no prompt: give a scene prompt or --object {missing[0]}=PROMPT for each"
+        )
+    return prompts
+
+
+OBJECT_WEIGHT = 1.0
+"""Weight of each object's SDS term, and of the scene's: every view is a whole video to the prior,
+so each term already sums its gradient over all latents and they add with equal weight."""
+
+
+def _object_views(config: RunConfig, sketch, device: torch.device, log, components, prompts: dict[str, str]):
+    """Compositional SDS: the whole sketch guided by the scene prompt (when given), and every object
+    with a prompt, rendered alone, by its own; one :class:`SDSGuidance` (one text-encoder run) per
+    distinct prompt, all on ONE loaded model."""
+    from .guidance import SDSGuidance
+    from .optim import GuidedView
+    from .pretrained import load_text_to_video
+
+    shared_model = components is not None
+    if components is None:
+        components = load_text_to_video(
+            config.model, device, resolve_dtype(config.dtype, device), config.revision,
+            local_files_only=True if config.offline else None,
+        )
+    elif components.device != device:
+        raise ConfigError(f"the loaded model is on {components.device}, the run wants {device}")
+    distinct = list(dict.fromkeys(([config.prompt] if config.prompt else []) + list(prompts.values())))
+    guidances = {}
+    for index, prompt in enumerate(distinct):
+        keep = shared_model or index < len(distinct) - 1  # the text encoder goes after the last prompt
+        settings = dataclasses.replace(config.guidance, keep_text_encoder=keep or config.guidance.keep_text_encoder)
+        guidances[prompt] = SDSGuidance(components, prompt, negative_prompt=config.negative_prompt, config=settings)
+    views = [GuidedView(guidances[config.prompt], None, None, OBJECT_WEIGHT)] if config.prompt else []
+    for object_idx, obj in enumerate(sketch.objects):
+        if obj.id in prompts:
+            subset = torch.nonzero(sketch.segment_object == object_idx).flatten()
+            views.append(GuidedView(guidances[prompts[obj.id]], obj.id, subset, OBJECT_WEIGHT))
+    log("objects: " + "; ".join(f"{view.name or 'scene'} ← {view.guidance.prompt!r}" for view in views))
+    line = estimate_line(config, sketch, device)
+    if line:
+        log(f"{line} (one view; this run guides {len(views)})")
+    return views
 
 
 def estimate_line(config: RunConfig, sketch, device: torch.device) -> str | None:
@@ -148,11 +218,15 @@ def animate(
         folder.require_config()
 
     sketch = load_sketch(config.sketch, canvas_size=config.canvas_size, max_segment_length=config.max_segment_length, fit=config.fit)
+    from .svg.objects import assign_objects
+
+    sketch = assign_objects(sketch, config.objects or ("groups" if config.object_prompts else "none"))
     for warning in sketch.warnings:
         log(f"warning: {warning}")
-    vocabulary = vocabulary_warning(config.model, config.prompt) if not config.target else None
-    if vocabulary:
-        log(f"warning: {vocabulary}")
+    for prompt in dict.fromkeys([config.prompt, *config.object_prompts.values()]) if not config.target else ():
+        vocabulary = vocabulary_warning(config.model, prompt) if prompt else None
+        if vocabulary:
+            log(f"warning: {vocabulary}")
     device = resolve_device(config.device)
     torch.manual_seed(config.optim.seed)
     network = dataclasses.replace(config.motion, seed=config.optim.seed)  # the run's one seed initialises the network

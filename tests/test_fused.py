@@ -160,15 +160,27 @@ def test_fused_run_moves_the_sketch_and_differs_from_single(tiny_dir, monkeypatc
     assert not torch.allclose(fused.points, single.points)  # the global path follows scale 40, not 30
 
 
-def test_scale_free_guidance_serves_every_scale_once():
+def test_guidance_without_at_scales_is_called_per_scale_and_a_target_once():
     calls = []
 
-    def target(frames, step, *, guidance_scale=None, generator=None):
+    def plain(frames, step, *, guidance_scale=None, generator=None):
         calls.append(guidance_scale)
-        return GuidanceResult(loss=frames.sum(), terms={"target": 1.0})
+        return GuidanceResult(loss=frames.sum() * guidance_scale, terms={"x": 1.0})
 
-    results = guide_at_scales(target, torch.ones(2, 3, 4, 4), 0, (30.0, 40.0))
-    assert calls == [None] and len(results) == 2 and results[0] is results[1]
+    results = guide_at_scales(plain, torch.ones(2, 3, 4, 4), 0, (30.0, 40.0))
+    assert calls == [30.0, 40.0] and [float(r.loss) for r in results] == [30.0 * 96, 40.0 * 96]
+
+    from sketchmotion.guidance.target import TargetVideoGuidance
+
+    target = TargetVideoGuidance(torch.ones(2, 3, 16, 16))
+    evaluated = []
+    original = TargetVideoGuidance.__call__
+    TargetVideoGuidance.__call__ = lambda self, *a, **k: evaluated.append(1) or original(self, *a, **k)
+    try:
+        results = guide_at_scales(target, torch.ones(2, 3, 16, 16), 0, (30.0, 40.0))
+    finally:
+        TargetVideoGuidance.__call__ = original
+    assert len(evaluated) == 1 and results[0] is results[1]
 
 
 def test_accelerator_paths_run_on_a_cpu(tiny_dir):

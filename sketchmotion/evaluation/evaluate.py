@@ -35,7 +35,7 @@ from ..pretrained import DEFAULT_CLIP, DEFAULT_XCLIP, EvalModel, library_version
 from ..runs.folder import RunFolder
 from ..video_io import VIDEO_SUFFIXES, is_video, read_video_frames
 from .clip_metrics import EVAL_SIZE, XCLIP_FRAMES, eval_frames, sample_frame_indices
-from .motion_metrics import MOTION_METRIC_KEYS, motion_metrics
+from .motion_metrics import MOTION_METRIC_KEYS, motion_metrics, object_motion_metrics
 from .records import ALIGNMENT, CONSISTENCY, MOTION, Evaluation, FrameSample, ManifestEntry, read_manifest, to_json, table_metrics
 
 TABLE_METRICS: tuple[str, ...] = (CONSISTENCY, ALIGNMENT, *MOTION_METRIC_KEYS)
@@ -254,6 +254,9 @@ def score(item: EvalInput, models: EvalModels) -> Evaluation:
             skipped[ALIGNMENT] = f"X-CLIP model not available: {exc}"
     if item.animation is not None:
         motion: dict[str, Any] | None = motion_metrics(item.animation)
+        per_object = object_motion_metrics(item.animation)
+        if per_object:
+            motion["objects"] = per_object
     else:
         motion = None
         skipped[MOTION] = "needs the control points: only sketchmotion results (run folder or animation .npz) have them"

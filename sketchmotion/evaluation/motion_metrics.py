@@ -72,3 +72,33 @@ def motion_metrics(animation: Animation) -> dict[str, Any]:
     result: dict[str, Any] = {key: float(values.mean()) if values.numel() else 0.0 for key, values in per_frame.items()}
     result["per_frame"] = {key: [float(v) for v in values] for key, values in per_frame.items()}
     return result
+
+
+def object_motion_metrics(animation: Animation) -> dict[str, dict[str, float]]:
+    """:func:`motion_metrics` of every object of a sketch of several objects (:attr:`Sketch.objects`),
+    each measured on its own strokes and control points (its own stroke lengths, ARAP mesh and
+    jitter): ``{object id: {key: float}}`` with the scalar keys of :data:`MOTION_METRIC_KEYS`.
+    Empty for a sketch of one object (its metrics are the whole animation's)."""
+    from dataclasses import replace
+
+    from ..svg.sketch import Sketch
+
+    sketch = animation.sketch
+    if sketch.num_objects < 2:
+        return {}
+    result: dict[str, dict[str, float]] = {}
+    for obj in sketch.objects:
+        rows = torch.cat([sketch.segments[s.segment_start : s.segment_start + s.segment_count]
+                          for s in (sketch.strokes[k] for k in obj.strokes)])
+        used = torch.unique(rows)  # the object's control points, in order
+        remap = torch.full((sketch.num_points,), -1, dtype=torch.long)
+        remap[used] = torch.arange(used.numel())
+        strokes, start = [], 0
+        for stroke_idx in obj.strokes:
+            stroke = sketch.strokes[stroke_idx]
+            strokes.append(replace(stroke, segment_start=start))
+            start += stroke.segment_count
+        part = Sketch(sketch.points[used], remap[rows], strokes, canvas_size=sketch.canvas_size, mapping=sketch.mapping)
+        metrics = motion_metrics(Animation(part, animation.points[:, used], fps=animation.fps))
+        result[obj.id] = {key: metrics[key] for key in MOTION_METRIC_KEYS}
+    return result

@@ -31,12 +31,11 @@ def guide_at_scales(
 ) -> list[GuidanceResult]:
     """One guidance evaluation of ``frames (F, 3, H, W)`` for several classifier-free guidance scales.
 
-    A guidance with an ``at_scales`` method (SDS) forms every scale from one set of random draws and
-    one model call; any other guidance (a target video, which has no scale) is evaluated once and
-    that result serves every scale.
+    A guidance with an ``at_scales`` method forms every scale from one evaluation (SDS: one set of
+    random draws and one UNet call; a target video, which has no scale: one evaluation); any other
+    guidance is called once per scale with ``guidance_scale``.
     """
     at_scales = getattr(guidance, "at_scales", None)
     if at_scales is not None:
         return at_scales(frames, step, list(guidance_scales), generator=generator)
-    result = guidance(frames, step, generator=generator)
-    return [result for _ in guidance_scales]
+    return [guidance(frames, step, guidance_scale=scale, generator=generator) for scale in guidance_scales]

@@ -174,6 +174,13 @@ class TargetVideoGuidance:
         loss = (self._weight * _power(difference)).sum()
         return GuidanceResult(loss=loss, terms={"target": float(loss.detach())})
 
+    def at_scales(
+        self, frames: torch.Tensor, step: int, guidance_scales, *, generator: torch.Generator | None = None
+    ) -> list[GuidanceResult]:
+        """A target has no guidance scale: ONE evaluation serves every scale (the fused pass)."""
+        result = self(frames, step, generator=generator)
+        return [result for _ in guidance_scales]
+
     @classmethod
     def from_file(
         cls,

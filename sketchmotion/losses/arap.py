@@ -1,7 +1,11 @@
 """The paper's shape-preserving ARAP loss ``L_ARAP = Σ_e α_e ‖e′ − R e‖²`` on a fixed Delaunay mesh.
 
-The mesh is the Delaunay triangulation of the rest control points (``sketch.points``,
-:func:`sketchmotion.geometry.mesh.delaunay_triangles`, the same mesh ``inspect`` draws); its
+The mesh is the Delaunay triangulation of the rest control points (``sketch.points``), made per
+object (:func:`sketchmotion.svg.objects.sketch_triangles`, the same mesh ``inspect`` draws): each
+object of :attr:`Sketch.objects <sketchmotion.svg.sketch.Sketch.objects>` is triangulated on its
+own points, so no triangle spans two objects and objects may move apart freely; an object with
+fewer than 3 distinct or only collinear points gets no triangles (nothing holds its shape). A
+sketch of one object (the default) gets exactly the Delaunay mesh of all its points. The
 topology is fixed for all frames. Per frame and triangle the best rotation ``R`` (or rotation and
 uniform scale, ``similarity``) between the rest edges ``e`` and the deformed edges ``e′`` is found
 in closed form (:mod:`sketchmotion.geometry.procrustes`) and the residual summed over the
@@ -18,8 +22,8 @@ import torch
 from torch import nn
 
 from ..errors import InputError
-from ..geometry.mesh import delaunay_triangles
 from ..geometry.procrustes import procrustes_cos_sin
+from ..svg.objects import sketch_triangles
 from ..svg.sketch import Sketch
 from .config import LossConfig
 
@@ -100,7 +104,8 @@ def arap_energy(
         points: ``(F, P, 2)`` canvas px (any leading axes, or ``(P, 2)``).
         sketch: rest pose and point count.
         variant: ``"rigid"`` (the paper) or ``"similarity"``.
-        triangles: ``(T, 3)`` mesh; default the Delaunay mesh of ``sketch.points``.
+        triangles: ``(T, 3)`` mesh; default the per-object Delaunay mesh of ``sketch.points``
+            (:func:`~sketchmotion.svg.objects.sketch_triangles`).
 
     Returns:
         ``(F,)`` energies in canvas px² (leading axes as ``points``); zeros when the rest points
@@ -109,7 +114,7 @@ def arap_energy(
     if points.ndim < 2 or points.shape[-2:] != (sketch.num_points, 2):
         raise InputError(f"points must be (..., {sketch.num_points}, 2) for this sketch, got {tuple(points.shape)}")
     if triangles is None:
-        triangles = delaunay_triangles(sketch.points)
+        triangles = sketch_triangles(sketch)
     triangles = triangles.to(points.device)
     start, end = _edge_index(triangles)
     rx, ry = _edge_components(sketch.points.to(points), start, end, triangles.shape[0])
@@ -124,7 +129,9 @@ class ARAPLoss(nn.Module):
     ``"arap"`` = λ_arap · (Σ_f or mean_f) E_f · (256 / canvas_size)², with E_f the paper's
     ``Σ_e α_e ‖e′ − R e‖²`` summed over all triangles' edges (see :func:`arap_energy`). The
     reduction over frames is ``config.arap_reduction`` (default ``sum``). ``affine`` is accepted
-    for a uniform regulariser interface and unused. The mesh is built once, here.
+    for a uniform regulariser interface and unused. The mesh is built once, here, per object of
+    ``sketch.objects`` (see the module docstring); ``config.arap_drop_long_edges`` takes its
+    median per object.
     """
 
     def __init__(self, sketch: Sketch, config: LossConfig | None = None) -> None:
@@ -132,7 +139,7 @@ class ARAPLoss(nn.Module):
         self.sketch = sketch
         self.config = config or LossConfig()
         self.unit = self.config.reference_canvas / sketch.canvas_size
-        triangles = delaunay_triangles(sketch.points, drop_long_edges=self.config.arap_drop_long_edges)
+        triangles = sketch_triangles(sketch, drop_long_edges=self.config.arap_drop_long_edges)
         start, end = _edge_index(triangles)
         rest_edges = triangle_edge_vectors(sketch.points, triangles)
         self.register_buffer("triangles", triangles, persistent=False)

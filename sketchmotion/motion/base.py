@@ -23,16 +23,21 @@ class MotionOutput:
     Attributes:
         points: ``(F, P, 2)`` canvas px, ``global_points + local_offsets``.
         local_offsets: ``(F, P, 2)`` canvas px, the local path's per-point per-frame offsets.
-        global_points: ``(F, P, 2)`` canvas px, the rest pose moved by the frame's affine only.
+        global_points: ``(F, P, 2)`` canvas px, the rest pose moved by the frame's affine(s) only.
         affine: ``(F, 2, 3)`` ``[M | t]`` about the sketch's centre of mass ``c = sketch.points.mean(0)``:
             ``global_points[f] = c + (rest − c) @ M_fᵀ + t_f`` (``M`` dimensionless, ``t`` canvas px);
-            see :func:`sketchmotion.geometry.affine.apply_affine`.
+            see :func:`sketchmotion.geometry.affine.apply_affine`. None when the sketch has several
+            objects (each has its own: ``object_affines``).
+        object_affines: ``(F, O, 2, 3)`` the global affine of each of the sketch's ``O`` objects
+            (:attr:`Sketch.objects`) about the object's own centre of mass
+            (:attr:`MotionModel.object_centres`); with one object ``object_affines[:, 0] == affine``.
     """
 
     points: torch.Tensor
     local_offsets: torch.Tensor
     global_points: torch.Tensor
-    affine: torch.Tensor
+    affine: torch.Tensor | None
+    object_affines: torch.Tensor | None = None
 
 
 @contextlib.contextmanager
@@ -67,6 +72,13 @@ class MotionModel(nn.Module, abc.ABC):
         rest = sketch.points.clone()
         self.register_buffer("rest", rest, persistent=False)
         self.register_buffer("centre", rest.mean(0), persistent=False)
+        # one global path per object (the local path is shared); one object = LiveSketch's network
+        self.num_objects = int(sketch.num_objects)
+        point_object = sketch.point_object.clone().long()
+        self.register_buffer("point_object", point_object, persistent=False)
+        counts = torch.bincount(point_object, minlength=self.num_objects).clamp(min=1).to(rest.dtype)
+        centres = torch.zeros(self.num_objects, 2, dtype=rest.dtype, device=rest.device).index_add_(0, point_object, rest) / counts[:, None]
+        self.register_buffer("object_centres", centres, persistent=False)
         self.local_modules = nn.ModuleList()
         self.global_modules = nn.ModuleList()
 
@@ -74,11 +86,19 @@ class MotionModel(nn.Module, abc.ABC):
     def forward(self) -> MotionOutput:
         """The control points of every frame; each network defines how (abstract: not instantiable)."""
 
-    def _output(self, local_ref: torch.Tensor, affine: torch.Tensor) -> MotionOutput:
-        """Assemble the output from local offsets in reference px ``(F, P, 2)`` and ``affine (F, 2, 3)`` in canvas px."""
-        global_points = apply_affine(self.rest, affine, self.centre)
+    def _output(self, local_ref: torch.Tensor, affines: torch.Tensor) -> MotionOutput:
+        """Assemble the output from local offsets in reference px ``(F, P, 2)`` and the objects'
+        ``affines (F, O, 2, 3)`` in canvas px (each about its object's centre)."""
         local_offsets = local_ref * self.unit
-        return MotionOutput(global_points + local_offsets, local_offsets, global_points, affine)
+        if self.num_objects == 1:
+            affine = affines[:, 0]
+            global_points = apply_affine(self.rest, affine, self.centre)
+            return MotionOutput(global_points + local_offsets, local_offsets, global_points, affine, affines)
+        per_point = affines[:, self.point_object]  # (F, P, 2, 3): every point moves with its object
+        centres = self.object_centres[self.point_object]  # (P, 2)
+        rel = self.rest - centres
+        global_points = centres + torch.einsum("fpij,pj->fpi", per_point[..., :2], rel) + per_point[..., 2]
+        return MotionOutput(global_points + local_offsets, local_offsets, global_points, None, affines)
 
     def centred_input(self) -> torch.Tensor:
         """``(P, 2)`` network input: rest points minus the centre, in 256-px units (or / canvas, see config)."""

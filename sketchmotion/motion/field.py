@@ -61,7 +61,8 @@ class MotionField(MotionModel):
         hidden = config.hidden
         point_dim = 2 * (1 + 2 * config.field_point_frequencies)
         frame_dim = 1 + 2 * config.field_frame_frequencies
-        count = self.count_parameters(hidden, config.field_point_frequencies, config.field_frame_frequencies, config.field_layers)
+        count = self.count_parameters(hidden, config.field_point_frequencies, config.field_frame_frequencies, config.field_layers,
+                                      self.num_objects)
         if config.max_parameters is not None and count > config.max_parameters:
             raise ConfigError(f"the field network would have {count:,} parameters (limit {config.max_parameters:,})")
         frames = torch.arange(self.num_frames, dtype=torch.float32)
@@ -75,7 +76,7 @@ class MotionField(MotionModel):
             self.local_tail = _mlp_tail(hidden, config.field_layers, 2)
             self.global_frame = nn.Linear(hidden, hidden)
             self.global_context = nn.Linear(2 * hidden, hidden, bias=False)
-            self.global_tail = _mlp_tail(hidden, config.field_layers, 7)
+            self.global_tail = _mlp_tail(hidden, config.field_layers, 7 * self.num_objects)  # an affine per object
         with torch.no_grad():
             for layer in (self.local_tail[-1], self.global_tail[-1]):
                 layer.weight.mul_(config.output_init_gain)
@@ -84,14 +85,16 @@ class MotionField(MotionModel):
         self.global_modules.extend([self.global_frame, self.global_context, self.global_tail])
 
     @staticmethod
-    def count_parameters(hidden: int = 128, point_frequencies: int = 6, frame_frequencies: int = 4, layers: int = 2) -> int:
-        """Parameters of the field network (independent of the sketch and the frame count)."""
+    def count_parameters(hidden: int = 128, point_frequencies: int = 6, frame_frequencies: int = 4, layers: int = 2,
+                         num_objects: int = 1) -> int:
+        """Parameters of the field network (independent of the sketch's points and the frame count;
+        the last global layer has one affine per object)."""
         h = hidden
         point_dim, frame_dim = 2 * (1 + 2 * point_frequencies), 1 + 2 * frame_frequencies
         encoders = (point_dim * h + h + 2 * h + h * h + h) + (frame_dim * h + h + 2 * h + h * h + h)
         tail = layers * (2 * h + h * h + h) + 2 * h
         local = (h * h + h) + h * h + 2 * h * h + tail + (2 * h + 2)
-        global_ = (h * h + h) + 2 * h * h + tail + (7 * h + 7)
+        global_ = (h * h + h) + 2 * h * h + tail + 7 * num_objects * (h + 1)
         return encoders + local + global_
 
     def forward(self) -> MotionOutput:
@@ -106,9 +109,10 @@ class MotionField(MotionModel):
         local_hidden = self.local_point(point_emb)[None] + self.local_frame(frame_emb)[:, None] + self.local_context(context)
         local = self.local_tail(local_hidden)  # (F, P, 2), px of the 256-px canvas
 
-        raw = self.global_tail(self.global_frame(frame_emb) + self.global_context(context))  # (F, 7)
-        translation = raw[:, 0:2] * (cfg.translation_weight * self.unit)
-        rotation = raw[:, 2] * cfg.rotation_weight
-        shear = raw[:, 3:5] * cfg.shear_weight
-        scale = 1.0 + raw[:, 5:7] * cfg.scale_weight
+        raw = self.global_tail(self.global_frame(frame_emb) + self.global_context(context))
+        raw = raw.view(self.num_frames, self.num_objects, 7)  # (F, O, 7)
+        translation = raw[..., 0:2] * (cfg.translation_weight * self.unit)
+        rotation = raw[..., 2] * cfg.rotation_weight
+        shear = raw[..., 3:5] * cfg.shear_weight
+        scale = 1.0 + raw[..., 5:7] * cfg.scale_weight
         return self._output(local, compose_affine(scale, shear, rotation, translation))

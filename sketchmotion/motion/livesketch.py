@@ -14,7 +14,9 @@ Architecture (Gal et al., "Breathing Life Into Sketches Using Text-to-Video Prio
   ``M = R(θ) [[1, sh_y], [sh_x, 1]] diag(s_x, s_y)`` with ``θ = 0.01·rot``, ``sh = 0.1·shear``,
   ``s = 1 + 0.05·scale``, ``t = 1·translation`` px, applied about the centre of mass.
 
-Output ``points = centre + M (rest − centre) + t + local``.
+Output ``points = centre + M (rest − centre) + t + local``. A sketch of several objects
+(:attr:`Sketch.objects`) gets one affine per frame AND object from the same heads (their last
+layers are ``O`` times wider), each about its object's centre; one object is exactly the above.
 
 The two flat Linear layers hold ``2·N·H·H`` weights: 50.9 M parameters for a 16-stroke sketch
 (P = 64) at 24 frames, 397 M at P = 500 (:meth:`LiveSketchMotion.count_parameters` counts without
@@ -76,7 +78,7 @@ class LiveSketchMotion(MotionModel):
         super().__init__(sketch, num_frames, config)
         hidden, frames, points = config.hidden, self.num_frames, self.num_points
         flat = frames * points * hidden
-        count = self.count_parameters(points, frames, hidden)
+        count = self.count_parameters(points, frames, hidden, self.num_objects)
         if config.max_parameters is not None and count > config.max_parameters:
             raise ConfigError(
                 f"the LiveSketch network would have {count:,} parameters for {points} points x {frames} frames "
@@ -91,10 +93,11 @@ class LiveSketchMotion(MotionModel):
             self.local_body = nn.Sequential(*_block(hidden, hidden), *_block(hidden, hidden))
             self.local_out = nn.Linear(hidden, frames * points * 2)
             self.global_shared = nn.Sequential(*_block(flat, hidden), *_block(hidden, hidden))
-            self.translation_head = nn.Sequential(*_block(hidden, hidden), *_block(hidden, hidden), *_block(hidden, hidden), nn.Linear(hidden, frames * 2))
-            self.rotation_head = nn.Sequential(*_block(hidden, hidden), nn.Linear(hidden, frames))
-            self.shear_head = nn.Sequential(*_block(hidden, hidden), nn.Linear(hidden, frames * 2))
-            self.scale_head = nn.Sequential(*_block(hidden, hidden), nn.Linear(hidden, frames * 2))
+            per_frame = frames * self.num_objects  # one affine per frame and object
+            self.translation_head = nn.Sequential(*_block(hidden, hidden), *_block(hidden, hidden), *_block(hidden, hidden), nn.Linear(hidden, per_frame * 2))
+            self.rotation_head = nn.Sequential(*_block(hidden, hidden), nn.Linear(hidden, per_frame))
+            self.shear_head = nn.Sequential(*_block(hidden, hidden), nn.Linear(hidden, per_frame * 2))
+            self.scale_head = nn.Sequential(*_block(hidden, hidden), nn.Linear(hidden, per_frame * 2))
         gain = config.output_init_gain
         if gain != 1.0:
             with torch.no_grad():
@@ -105,9 +108,9 @@ class LiveSketchMotion(MotionModel):
         self.global_modules.extend([self.global_shared, self.translation_head, self.rotation_head, self.shear_head, self.scale_head])
 
     @staticmethod
-    def count_parameters(num_points: int, num_frames: int, hidden: int = 128) -> int:
-        """Parameters of the network for ``num_points`` × ``num_frames`` without building it."""
-        h, n, f = hidden, num_points * num_frames, num_frames
+    def count_parameters(num_points: int, num_frames: int, hidden: int = 128, num_objects: int = 1) -> int:
+        """Parameters of the network for ``num_points`` × ``num_frames`` (× ``num_objects`` global affines) without building it."""
+        h, n, f = hidden, num_points * num_frames, num_frames * num_objects
         block = h * h + h + 2 * h  # Linear(H, H) + LayerNorm(H)
         shared = (2 * h + h) + 2 * h + (h * h + h)
         local = (n * h * h + h + 2 * h) + 2 * block + (h * 2 * n + 2 * n)
@@ -130,9 +133,10 @@ class LiveSketchMotion(MotionModel):
         flat = self.features()
         local = self.local_out(self.local_body(self.local_in(flat))).view(frames, points, 2)
         shared = self.global_shared(flat)
-        translation = self.translation_head(shared).view(frames, 2) * (cfg.translation_weight * self.unit)
-        rotation = self.rotation_head(shared).view(frames) * cfg.rotation_weight
-        shear = self.shear_head(shared).view(frames, 2) * cfg.shear_weight
-        scale = 1.0 + self.scale_head(shared).view(frames, 2) * cfg.scale_weight
+        objects = self.num_objects
+        translation = self.translation_head(shared).view(frames, objects, 2) * (cfg.translation_weight * self.unit)
+        rotation = self.rotation_head(shared).view(frames, objects) * cfg.rotation_weight
+        shear = self.shear_head(shared).view(frames, objects, 2) * cfg.shear_weight
+        scale = 1.0 + self.scale_head(shared).view(frames, objects, 2) * cfg.scale_weight
         affine = compose_affine(scale, shear, rotation, translation)
         return self._output(local, affine)

@@ -12,12 +12,13 @@ from .config import (
     apply_preset,
     apply_target_defaults,
 )
-from .loop import OptimResult, StepInfo, optimise
+from .loop import GuidedView, OptimResult, StepInfo, optimise
 from .refine import RefinementMLP
 from .schedule import livesketch_lr_factor
 
 __all__ = [
     "CHECKPOINT_NAME",
+    "GuidedView",
     "OPTIMIZERS",
     "OptimConfig",
     "OptimResult",

@@ -135,6 +135,14 @@ class RunConfig:
     """How the sketch is placed in the canvas: ``content`` (tight bounds, 5% margin) or ``viewbox``
     (the document's own frame); see :func:`sketchmotion.svg.load_sketch`."""
     max_segment_length: float | None = None
+    objects: str | None = None
+    """How strokes form objects (:func:`sketchmotion.svg.objects.assign_objects`): ``none`` (one
+    object, LiveSketch's behaviour), ``groups`` (the SVG's named groups / top-level elements),
+    ``auto`` (strokes that touch), or a JSON file; None = ``groups`` when ``object_prompts`` are
+    given, else ``none``. Each object gets its own global motion and ARAP mesh."""
+    object_prompts: dict[str, str] = field(default_factory=dict)
+    """A prompt per object id (``--object ID=PROMPT``): that object, rendered alone, is guided by it
+    (the whole drawing by ``prompt`` when one is given)."""
     fps: float = 8.0
     motion_kind: Literal["livesketch", "field"] = "livesketch"
     preset: str = "paper"

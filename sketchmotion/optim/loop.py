@@ -14,7 +14,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Callable, Iterable, Sequence
 
 import torch
 
@@ -96,10 +96,25 @@ def _merge(regularizers: Iterable[Regularizer], points: torch.Tensor, affine: to
     return terms
 
 
+@dataclass
+class GuidedView:
+    """One guidance term of a step: a guidance applied to the frames of a part of the sketch.
+
+    ``name``: None for the whole sketch (its terms are logged as ``sds``, ...), else the object's id
+    (logged as ``sds_<id>``); ``segments``: ``(S_v,)`` long indices of the segments rendered for
+    this view (None = all); ``weight``: factor of the view's guidance loss.
+    """
+
+    guidance: Guidance
+    name: str | None = None
+    segments: torch.Tensor | None = None
+    weight: float = 1.0
+
+
 def optimise(
     sketch: Sketch,
     model: torch.nn.Module,
-    guidance: Guidance,
+    guidance: Guidance | Sequence[GuidedView],
     regularizers: list[Regularizer],
     config: OptimConfig,
     *,
@@ -113,7 +128,10 @@ def optimise(
     Args:
         sketch: rest pose; its ``canvas_size`` is the unit of the model's points.
         model: a :class:`~sketchmotion.motion.MotionModel` already on its device and dtype.
-        guidance: scores frames ``(F, 3, H, W)`` in [0, 1]; returns ``.loss`` and ``.terms``.
+        guidance: scores frames ``(F, 3, H, W)`` in [0, 1]; returns ``.loss`` and ``.terms``. Or
+            several :class:`GuidedView` (a prompt per object: each object rendered alone and
+            guided by its prompt, plus the whole sketch by the scene prompt), whose weighted losses
+            are summed; each view draws its own random numbers, in the order given.
         regularizers: LA / ARAP callables (empty for the ``livesketch`` preset).
         config: the optimisation settings.
         run_dir: where ``checkpoint.pt`` goes (every ``checkpoint_every`` steps and at the end).
@@ -171,9 +189,24 @@ def optimise(
         }
         write_checkpoint(checkpoint_path, state)
 
-    def render(points: torch.Tensor, edge: float) -> torch.Tensor:
-        coverage = rasterize(points, segments, widths, config.render_size, canvas_size=sketch.canvas_size, edge=edge)
+    views = [GuidedView(guidance)] if not isinstance(guidance, (list, tuple)) else list(guidance)
+    view_segments = [None if view.segments is None else view.segments.to(device) for view in views]
+
+    def render(points: torch.Tensor, edge: float, subset: torch.Tensor | None = None) -> torch.Tensor:
+        chosen, chosen_widths = (segments, widths) if subset is None else (segments[subset], widths[subset])
+        coverage = rasterize(points, chosen, chosen_widths, config.render_size, canvas_size=sketch.canvas_size, edge=edge)
         return coverage_to_rgb(coverage)
+
+    def guide(points: torch.Tensor, edge: float, step: int, scales: Sequence[float]) -> list[tuple[dict, dict]]:
+        """For each guidance scale: (loss terms ``{"guidance" | "guidance_<object>": scalar}``, logged floats)."""
+        per_scale: list[tuple[dict, dict]] = [({}, {}) for _ in scales]
+        for view, subset in zip(views, view_segments):
+            results = guide_at_scales(view.guidance, render(points, edge, subset), step, scales, generator=generator)
+            suffix = "" if view.name is None else f"_{view.name}"
+            for (terms, logged), result in zip(per_scale, results):
+                terms[f"guidance{suffix}"] = result.loss if view.weight == 1.0 else view.weight * result.loss
+                logged.update({f"{name}{suffix}": float(value) for name, value in result.terms.items()})
+        return per_scale
 
     def clip(params) -> None:
         if config.grad_clip is not None:
@@ -189,16 +222,15 @@ def optimise(
     def fused_pass(step: int, edge: float, logged: dict[str, float]) -> None:
         """ONE render, guidance call and graph; each path gets the gradient at its own scale."""
         out = model()
-        frames = render(out.points, edge)
         scales = (config.guidance_scale_local, config.guidance_scale_global)
-        guided = guide_at_scales(guidance, frames, step, scales, generator=generator)
+        guided = guide(out.points, edge, step, scales)
         regular = _merge(regularizers, out.points, out.affine) if regularizers and not schedule_paper else {}
         totals = []
-        for result, suffix in zip(guided, ("", "_global")):
-            terms = {"guidance": result.loss, **regular}
+        for (guidance_terms, guidance_logged), suffix in zip(guided, ("", "_global")):
+            terms = {**guidance_terms, **regular}
             _check_finite(terms, step, run_dir)
             totals.append(sum(terms.values()))
-            logged.update({f"{name}{suffix}": float(value) for name, value in result.terms.items()})
+            logged.update({f"{name}{suffix}": value for name, value in guidance_logged.items()})
         logged.update({name: float(value.detach()) for name, value in regular.items()})
         # Both gradients first (two vector-Jacobian products of one graph), then both updates: an
         # update in between would change parameters the second product still needs.
@@ -234,9 +266,7 @@ def optimise(
                     optimizers.zero_grad()
                     # ---- render and losses
                     out = model()
-                    frames = render(out.points, edge)
-                    guided = guidance(frames, step, guidance_scale=guidance_scale, generator=generator)
-                    terms = {"guidance": guided.loss}
+                    (terms, guided_logged), = guide(out.points, edge, step, [guidance_scale])
                     if regularizers and not schedule_paper:
                         terms.update(_merge(regularizers, out.points, out.affine))
                     _check_finite(terms, step, run_dir)
@@ -250,10 +280,9 @@ def optimise(
                         optimizer.step()
                     suffix = "" if pass_name in ("local", "both") else "_global"
                     for name, value in terms.items():
-                        if name != "guidance":
+                        if not name.startswith("guidance"):
                             logged[f"{name}{suffix}"] = float(value.detach())
-                    for name, value in guided.terms.items():
-                        logged[f"{name}{suffix}"] = float(value)
+                    logged.update({f"{name}{suffix}": value for name, value in guided_logged.items()})
             optimizers.zero_grad()
 
             # ---- the paper's second stage: refine the guided points on LA + ARAP + fidelity

@@ -56,6 +56,7 @@ class RawStroke:
     linejoin: str
     element: str
     subpath: int
+    group: str = ""  # the object the document's structure gives the stroke (``Stroke.group``)
 
 
 @dataclass(frozen=True)
@@ -170,7 +171,7 @@ def assemble_sketch(
             source_width = raw.source_width
             width = source_width * mapping.scale
         style = StrokeStyle(raw.color, float(width), float(source_width), float(raw.opacity), raw.linecap, raw.linejoin)
-        strokes.append(Stroke(segment_start, num_segments, raw.closed, style, raw.element, raw.subpath))
+        strokes.append(Stroke(segment_start, num_segments, raw.closed, style, raw.element, raw.subpath, group=raw.group))
         segment_start += num_segments
         point_blocks.append(points)
         row_blocks.append(rows)

@@ -26,6 +26,15 @@ What is skipped, with a warning in ``Sketch.warnings``: ``display:none``, ``visi
 ``<foreignObject>``, ``<clipPath>``, ``<mask>``, ``<marker>``, ``<pattern>``; clip paths, masks,
 filters, markers and dashes are ignored (the strokes are drawn plain).
 
+Objects: every stroke records in ``Stroke.group`` the object the document's structure gives it:
+the outermost ``<g>`` (or element directly under the root ``<svg>``) among the stroke element's
+ancestors, the element itself included, that has an ``id`` (else an ``inkscape:label``), named by
+it; without one, the top-level element the stroke is drawn under, named by its id or
+``"element-N"`` (N its position among the root's children, from 1). What a ``<use>`` draws belongs
+to the ``<use>``'s object, whatever ids the referenced content has. ``load_sketch(objects=...)``
+(default ``"none"``: one object) decides whether these become the sketch's objects
+(:mod:`sketchmotion.svg.objects`).
+
 Bad input raises :class:`~sketchmotion.errors.SVGError` with a one-line message.
 
 This module walks the tree (``<use>``, nested viewports, styles) and enforces the limits; each
@@ -38,7 +47,7 @@ from __future__ import annotations
 import math
 import os
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from xml.etree.ElementTree import Element
 
@@ -86,6 +95,7 @@ __all__ = [
 ]
 
 XLINK_HREF = "{http://www.w3.org/1999/xlink}href"
+INKSCAPE_LABEL = "{http://www.inkscape.org/namespaces/inkscape}label"
 
 MAX_DEPTH = 200
 """Element nesting (``<use>`` included) deeper than this is refused."""
@@ -126,6 +136,7 @@ def load_sketch(
     max_segment_length: float | None = None,
     margin: float = 0.05,
     fit: str = "content",
+    objects: str | os.PathLike = "none",
 ) -> Sketch:
     """Read an SVG file (or gzipped ``.svgz``) into a :class:`Sketch` fitted into the canvas.
 
@@ -140,6 +151,10 @@ def load_sketch(
             ``"viewbox"`` fits the document's own frame (its viewBox, else its width × height from
             the origin) as a browser shows it, so stroke widths and the framing keep their
             proportions to the page (LiveSketch's sketches are drawn on a 256 viewBox for this).
+        objects: how strokes are grouped into objects (``Stroke.object_id``), see
+            :func:`~sketchmotion.svg.objects.assign_objects`: ``"none"`` (one object, the default),
+            ``"groups"`` (the document's groups, see the module docstring), ``"auto"`` (strokes that
+            touch) or the path of an objects JSON file. ``Stroke.group`` is recorded in every mode.
 
     Returns:
         The sketch: ``points (P, 2)`` float32 canvas px, ``segments (S, 4)`` long with shared
@@ -150,9 +165,15 @@ def load_sketch(
         SVGError: missing/unreadable/empty/binary file, not XML, not SVG, an entity-expansion
             bomb, nothing drawable, NaN/inf coordinates or an absurd size.
         ConfigError: an option out of range.
+        InputError: a bad ``objects`` mode or objects file.
     """
     data = read_svg_bytes(path)
-    return sketch_from_svg(data, canvas_size, max_segment_length, margin, source=str(path), fit=fit)
+    sketch = sketch_from_svg(data, canvas_size, max_segment_length, margin, source=str(path), fit=fit)
+    if objects == "none":
+        return sketch
+    from .objects import assign_objects
+
+    return assign_objects(sketch, objects)
 
 
 def sketch_from_svg(
@@ -199,6 +220,8 @@ class _Context:
     viewport: tuple[float, float]  # nearest viewport size in user units (for % lengths)
     depth: int
     use_chain: tuple[int, ...]  # elements being instanced by <use>, to break cycles
+    group: str = ""  # the object the strokes drawn here belong to (see the module docstring)
+    group_fixed: bool = False  # True once a named <g>/top-level element or a <use> decided ``group``
 
 
 class _DocumentReader:
@@ -328,8 +351,9 @@ class _DocumentReader:
             return
         context = _Context(self.transform(root), style, _opacity(style), viewport, 0, ())
         self.note_ignored_effects(root, style)
-        for child in root:
-            self.visit(child, context)
+        for position, child in enumerate(root, start=1):
+            name = _object_name(child)
+            self.visit(child, replace(context, group=name or f"element-{position}", group_fixed=bool(name)))
 
     def check_expanded_size(self) -> None:
         """Refuse, before drawing anything, documents whose ``<use>`` expansion is absurd or too deep.
@@ -400,7 +424,14 @@ class _DocumentReader:
             return
         self.note_ignored_effects(element, style)
         matrix = context.matrix @ self.transform(element)
-        inner = _Context(matrix, style, context.opacity * _opacity(style), context.viewport, context.depth + 1, context.use_chain)
+        inner = _Context(
+            matrix, style, context.opacity * _opacity(style), context.viewport, context.depth + 1, context.use_chain,
+            context.group, context.group_fixed,
+        )
+        if tag == "g" and not context.group_fixed:
+            name = _object_name(element)
+            if name:
+                inner = replace(inner, group=name, group_fixed=True)
         if tag in _GROUPS:
             for child in element:
                 self.visit(child, inner)
@@ -464,7 +495,7 @@ class _DocumentReader:
         if view_box is not None:
             matrix = matrix @ viewbox_transform(view_box, width, height, element.get("preserveAspectRatio"))
             viewport = (view_box[2], view_box[3])
-        inner = _Context(matrix, context.style, context.opacity, viewport, context.depth, context.use_chain)
+        inner = replace(context, matrix=matrix, viewport=viewport)
         for child in element:
             self.visit(child, inner)
 
@@ -488,6 +519,7 @@ class _DocumentReader:
         y = self.length(element, "y", height_ref)
         matrix = context.matrix @ translate(x, y)
         chain = context.use_chain + (id(target),)
+        context = replace(context, group_fixed=True)  # what a <use> draws belongs to the <use>'s object
         target_tag = self.local(target)
         if target_tag == "symbol":
             style = self.computed_style(target, context.style)
@@ -502,11 +534,11 @@ class _DocumentReader:
                 matrix = matrix @ viewbox_transform(view_box, width, height, target.get("preserveAspectRatio"))
                 viewport = (view_box[2], view_box[3])
             matrix = matrix @ self.transform(target)
-            inner = _Context(matrix, style, context.opacity * _opacity(style), viewport, context.depth + 1, chain)
+            inner = _Context(matrix, style, context.opacity * _opacity(style), viewport, context.depth + 1, chain, context.group, True)
             for child in target:
                 self.visit(child, inner)
             return
-        self.visit(target, _Context(matrix, context.style, context.opacity, context.viewport, context.depth + 1, chain))
+        self.visit(target, replace(context, matrix=matrix, depth=context.depth + 1, use_chain=chain))
 
     # ---------------------------------------------------------------- shapes
     def draw_shape(self, element: Element, tag: str, context: _Context) -> None:
@@ -534,7 +566,7 @@ class _DocumentReader:
             self.raws.append(
                 RawStroke(
                     subpath.segments, context.matrix, subpath.closed, painting.color, min(painting.alpha, 1.0),
-                    painting.source_width, painting.linecap, painting.linejoin, label, subpath_idx,
+                    painting.source_width, painting.linecap, painting.linejoin, label, subpath_idx, context.group,
                 )
             )
 
@@ -560,6 +592,15 @@ def _local_reference(element: Element) -> str | None:
     """The id that the element's ``href="#id"`` names; None without a same-document reference."""
     href = _href(element)
     return href[1:] if href.startswith("#") else None
+
+
+def _object_name(element: Element) -> str | None:
+    """The name an element gives its object: its ``id``, else its ``inkscape:label`` (None without either)."""
+    for attribute in ("id", INKSCAPE_LABEL):
+        value = (element.get(attribute) or "").strip()
+        if value:
+            return value
+    return None
 
 
 def _label(element: Element, tag: str) -> str:

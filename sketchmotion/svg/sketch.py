@@ -12,7 +12,7 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
-from ..errors import SVGError
+from ..errors import ConfigError, SVGError
 
 
 @dataclass(frozen=True)
@@ -37,6 +37,15 @@ class Stroke:
 
     ``closed`` strokes end on the point they start with. ``element`` names the SVG element the
     stroke came from (tag and id when it had one), ``subpath`` its index within that element.
+
+    ``object_id`` names the object the stroke belongs to (see :attr:`Sketch.objects`); ``""`` (the
+    default, and what :func:`~sketchmotion.svg.objects.assign_objects` mode ``"none"`` sets) puts it
+    in the one object :data:`WHOLE_SKETCH_ID`. ``group`` is the object the SVG's structure gives
+    the stroke, as the reader found it: the outermost ``<g>`` (or element directly under the root
+    ``<svg>``) with an ``id`` or ``inkscape:label``, else its top-level element (its id, or
+    ``"element-N"``, N counted from 1 among the root's children); ``""`` for strokes built in code.
+    ``group`` never changes; ``object_id`` is the assignment in effect (mode ``"groups"`` copies
+    ``group`` into it).
     """
 
     segment_start: int
@@ -45,6 +54,20 @@ class Stroke:
     style: StrokeStyle = field(default_factory=StrokeStyle)
     element: str = "path"
     subpath: int = 0
+    object_id: str = ""
+    group: str = ""
+
+
+WHOLE_SKETCH_ID = "sketch"
+"""The id of the one object of a sketch whose strokes have no ``object_id`` (today's behaviour)."""
+
+
+@dataclass(frozen=True)
+class SketchObject:
+    """One object of a sketch: its ``id`` and the indices of its strokes (ascending, into ``Sketch.strokes``)."""
+
+    id: str
+    strokes: tuple[int, ...]
 
 
 @dataclass(frozen=True)
@@ -87,6 +110,10 @@ class Sketch:
         mapping: :class:`CanvasMapping` between source units and canvas px.
         warnings: human-readable notes gathered while loading (skipped elements, fills, ...).
         source: path of the file it was loaded from, if any.
+
+    Objects: every stroke belongs to one object (``Stroke.object_id``); :attr:`objects` lists them
+    (``O`` of them, first-appearance order) and :attr:`stroke_object`, :attr:`point_object`,
+    :attr:`segment_object` give the object index of every stroke, point and segment.
     """
 
     def __init__(
@@ -121,14 +148,19 @@ class Sketch:
         widths: float | Sequence[float] = 3.0,
         closed: bool | Sequence[bool] = False,
         colors: str | Sequence[str] = "#000000",
+        object_ids: str | Sequence[str] = "",
     ) -> "Sketch":
         """Build a sketch from control points given per stroke, in canvas px.
 
         ``strokes``: each an array ``(3n + 1, 2)`` of the stroke's control points (``n`` cubic
         segments chained end to start). A closed stroke's last point must equal its first; that
-        point is then stored once.
+        point is then stored once. ``object_ids``: one for all strokes or one per stroke (``""``:
+        the whole-sketch object, see :attr:`objects`).
         """
         num = len(strokes)
+        object_ids = [object_ids] * num if isinstance(object_ids, str) else [str(o) for o in object_ids]
+        if len(object_ids) != num:
+            raise ConfigError(f"object_ids names {len(object_ids)} strokes; there are {num}")
         widths = [float(widths)] * num if isinstance(widths, (int, float)) else [float(w) for w in widths]
         closed = [bool(closed)] * num if isinstance(closed, bool) else [bool(c) for c in closed]
         colors = [colors] * num if isinstance(colors, str) else list(colors)
@@ -152,7 +184,7 @@ class Sketch:
             all_points.append(stored)
             base += stored.shape[0]
             style = StrokeStyle(color=colors[stroke_idx], width=widths[stroke_idx], source_width=widths[stroke_idx])
-            records.append(Stroke(start, nseg, is_closed, style, "path", 0))
+            records.append(Stroke(start, nseg, is_closed, style, "path", 0, object_ids[stroke_idx]))
         points = torch.from_numpy(np.concatenate(all_points) if all_points else np.zeros((0, 2)))
         segs = torch.tensor(rows, dtype=torch.long).reshape(-1, 4)
         return cls(points, segs, records, canvas_size=canvas_size)
@@ -228,6 +260,72 @@ class Sketch:
         owner[self.segments.reshape(-1)] = self.segment_stroke.repeat_interleave(4)
         return owner
 
+    # ------------------------------------------------------------------ objects
+    @property
+    def objects(self) -> list[SketchObject]:
+        """The ``O`` objects of the sketch in order of first appearance (by stroke index).
+
+        Strokes with the same ``object_id`` form one object; strokes whose ``object_id`` is ``""``
+        belong to the object :data:`WHOLE_SKETCH_ID` (``"sketch"``), so a sketch without any object
+        ids is ONE object holding every stroke.
+        """
+        members: dict[str, list[int]] = {}
+        for stroke_idx, stroke in enumerate(self.strokes):
+            members.setdefault(stroke.object_id or WHOLE_SKETCH_ID, []).append(stroke_idx)
+        return [SketchObject(object_id, tuple(strokes)) for object_id, strokes in members.items()]
+
+    @property
+    def num_objects(self) -> int:
+        """``O``, the number of objects (at least 1)."""
+        return len({stroke.object_id or WHOLE_SKETCH_ID for stroke in self.strokes})
+
+    @property
+    def stroke_object(self) -> torch.Tensor:
+        """``(K,)`` long, the index into :attr:`objects` of every stroke's object.
+
+        This and :attr:`point_object`, :attr:`segment_object` live on the sketch's device (CPU),
+        also inside a ``torch.device("meta")`` context.
+        """
+        index: dict[str, int] = {}
+        owner = [index.setdefault(stroke.object_id or WHOLE_SKETCH_ID, len(index)) for stroke in self.strokes]
+        return torch.tensor(owner, dtype=torch.long, device=self.segments.device)
+
+    @property
+    def point_object(self) -> torch.Tensor:
+        """``(P,)`` long, the index into :attr:`objects` of every control point's object.
+
+        A point shared by strokes of two objects belongs to the object of the first of those strokes
+        (lowest stroke index); a point no segment uses (none in a loaded sketch) to object 0.
+        """
+        device = self.segments.device  # the sketch's own (CPU), even under a default-device context
+        first = torch.full((self.num_points,), self.num_strokes, dtype=torch.long, device=device)
+        first.scatter_reduce_(0, self.segments.reshape(-1), self.segment_stroke.repeat_interleave(4), reduce="amin")
+        stroke_object = torch.cat([self.stroke_object, torch.zeros(1, dtype=torch.long, device=device)])  # index K: unused
+        return stroke_object[first]
+
+    @property
+    def segment_object(self) -> torch.Tensor:
+        """``(S,)`` long, the index into :attr:`objects` of every segment's object."""
+        return self.stroke_object[self.segment_stroke]
+
+    def with_objects(self, assignment: Sequence[str]) -> "Sketch":
+        """A copy whose strokes' ``object_id`` are ``assignment`` (``K`` str, one per stroke; ``""``: the
+        whole-sketch object). Points, topology, styles and ``group`` are unchanged.
+
+        Raises:
+            ConfigError: ``assignment`` is not ``K`` strings.
+        """
+        if isinstance(assignment, str):
+            raise ConfigError("the object assignment must be a sequence of object ids, one per stroke, not one string")
+        assignment = list(assignment)
+        if len(assignment) != self.num_strokes:
+            raise ConfigError(f"the object assignment names {len(assignment)} strokes; the sketch has {self.num_strokes}")
+        bad = [value for value in assignment if not isinstance(value, str)]
+        if bad:
+            raise ConfigError(f"object ids must be strings, got {bad[0]!r}")
+        strokes = [replace(stroke, object_id=object_id) for stroke, object_id in zip(self.strokes, assignment)]
+        return Sketch(self.points, self.segments, strokes, self.canvas_size, self.mapping, self.warnings, self.source)
+
     def centroid(self) -> torch.Tensor:
         """``(2,)`` mean of the control points, canvas px."""
         return self.points.mean(dim=0)
@@ -283,7 +381,8 @@ class Sketch:
     def __repr__(self) -> str:
         return (
             f"Sketch(strokes={self.num_strokes}, segments={self.num_segments}, points={self.num_points}, "
-            f"canvas_size={self.canvas_size})"
+            f"canvas_size={self.canvas_size}"
+            + (f", objects={self.num_objects})" if self.num_objects > 1 else ")")
         )
 
 

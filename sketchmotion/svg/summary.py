@@ -7,7 +7,7 @@ from typing import Any
 import torch
 
 from ..geometry.bezier import cubic_tangents, gauss_legendre, segment_control_points
-from ..geometry.mesh import delaunay_triangles
+from .objects import object_facts, sketch_triangles
 from .sketch import Sketch
 
 
@@ -35,16 +35,22 @@ def sketch_summary(sketch: Sketch, triangles: torch.Tensor | None = None) -> dic
 
     Args:
         sketch: the sketch.
-        triangles: ``(T, 3)`` mesh to count; default the Delaunay triangulation of the control
-            points (the one the ARAP loss uses).
+        triangles: ``(T, 3)`` mesh to count; default the per-object Delaunay triangulation of the
+            control points (:func:`~sketchmotion.svg.objects.sketch_triangles`, the one the ARAP
+            loss uses).
 
     Returns:
         A JSON-ready dict; ``strokes``, ``segments``, ``control_points``, ``triangles`` are counts,
         ``canvas_size`` px, ``warnings`` a list of str; ``mapping``, ``bounds`` (canvas px of
-        the control points) and ``stroke_details`` (one dict per stroke) give the rest.
+        the control points) and ``stroke_details`` (one dict per stroke, with its ``object`` id
+        and the reader's ``group``) give the rest. ``objects``: one dict per object,
+        ``{"id", "strokes" (stroke indices), "triangles" (count), "points" (count)}``
+        (:func:`~sketchmotion.svg.objects.object_facts`); their triangles sum to ``triangles``.
     """
     if triangles is None:
-        triangles = delaunay_triangles(sketch.points)
+        triangles = sketch_triangles(sketch)
+    objects = sketch.objects
+    stroke_object = sketch.stroke_object.tolist()
     anchors, handles = anchor_and_handle_indices(sketch)
     lengths = segment_lengths(sketch)
     mapping = sketch.mapping
@@ -57,6 +63,8 @@ def sketch_summary(sketch: Sketch, triangles: torch.Tensor | None = None) -> dic
                 "index": stroke_idx,
                 "element": stroke.element,
                 "subpath": stroke.subpath,
+                "object": objects[stroke_object[stroke_idx]].id,
+                "group": stroke.group,
                 "segments": count,
                 "control_points": len(sketch.stroke_point_indices(stroke_idx)),
                 "closed": stroke.closed,
@@ -80,6 +88,7 @@ def sketch_summary(sketch: Sketch, triangles: torch.Tensor | None = None) -> dic
         "anchors": int(anchors.numel()),
         "handles": int(handles.numel()),
         "triangles": int(triangles.shape[0]),
+        "objects": object_facts(sketch, triangles),
         "total_length": round(float(lengths.sum()), 4),
         "bounds": [round(float(v), 4) for v in (*points.min(dim=0).values, *points.max(dim=0).values)],
         "mapping": {
