@@ -119,6 +119,10 @@ def animate(
     negative_prompt: Annotated[str, typer.Option(help="Prompt for the unconditional branch of classifier-free guidance.")] = "",
     canvas: Annotated[int, typer.Option(help="Canvas size in px the sketch is fitted into.", min=16, max=4096)] = 256,
     fit: Annotated[Fit, typer.Option(help=FIT_HELP)] = Fit.content,
+    method: Annotated[str, typer.Option(help="sds: Score Distillation through the prior (LiveSketch); video: sample ONE clip from the prior conditioned on the still sketch, then fit the strokes to it (far fewer UNet calls).")] = "sds",
+    strength: Annotated[float, typer.Option(help="--method video: SDEdit strength, the share of the schedule the still sketch is noised to (1 = from pure noise).", min=0.01, max=1.0)] = 0.8,
+    sample_steps: Annotated[int, typer.Option(help="--method video: denoising steps of the whole schedule (strength x steps of them run).", min=1, max=1000)] = 25,
+    sampler: Annotated[str, typer.Option(help="--method video: ddim or dpm (DPM-Solver++).")] = "ddim",
     objects: Annotated[Optional[str], typer.Option(help="Objects of the drawing, each with its own global motion and ARAP mesh: none (one object), groups (the SVG's named <g> / top-level elements), auto (strokes that touch) or FILE.json; default groups with --object, else none.", show_default=False)] = None,
     object_prompt: Annotated[Optional[List[str]], typer.Option("--object", help="ID=PROMPT: guide this object, rendered alone, by its own prompt (repeatable; PROMPT is then optional).", show_default=False)] = None,
     max_segment_length: Annotated[Optional[float], typer.Option(help="Subdivide segments longer than this (canvas px) for more control points.", min=1)] = None,
@@ -149,6 +153,14 @@ def animate(
         if t_min >= t_max:
             raise fail("--t-min must be below --t-max")
         parse_vae_chunk(vae_chunk), parse_autocast(autocast)  # a bad value fails before anything loads
+        from sketchmotion.guidance.generate import SAMPLERS
+
+        if method not in ("sds", "video"):
+            raise fail(f"--method must be sds or video, got {method!r}")
+        if sampler not in SAMPLERS:
+            raise fail(f"--sampler must be one of {', '.join(SAMPLERS)}, got {sampler!r}")
+        if method == "video" and (target is not None or not prompt or object_prompt):
+            raise fail("--method video samples one clip from PROMPT: give a prompt (and no --target or --object)")
         if frames is None and target is not None:
             from sketchmotion.guidance.target import target_frame_count
 
@@ -159,7 +171,8 @@ def animate(
             "target": str(target) if target else None, "model": model, "revision": revision, "offline": offline,
             "device": device.value, "dtype": dtype.value, "canvas_size": canvas, "fit": fit.value,
             "max_segment_length": max_segment_length, "fps": fps, "motion_kind": motion.value, "preset": preset.value,
-            "objects": objects, "object_prompts": prompts_by_object or None,
+            "objects": objects, "object_prompts": prompts_by_object or None, "method": method,
+            "generation.strength": strength, "generation.steps": sample_steps, "generation.sampler": sampler,
             "optim.steps": steps, "optim.num_frames": frames, "optim.render_size": size, "optim.seed": seed,
             "optim.checkpoint_every": checkpoint_every, "optim.regularizer_schedule": schedule.value,
             "optim.passes": passes.value if passes is not None else None,

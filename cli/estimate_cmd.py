@@ -34,12 +34,15 @@ def estimate(
     preset: Annotated[Preset, typer.Option(help=PRESET_HELP)] = Preset.paper,
     motion: Annotated[MotionKind, typer.Option(help="Motion network: livesketch (the paper's) or field.")] = MotionKind.livesketch,
     vae_chunk: Annotated[str, typer.Option(help="VAE graph for the backward: auto (one graph when it fits in the device's memory, else chunks), all (one graph), or N frames re-encoded at a time.")] = "auto",
+    method: Annotated[str, typer.Option(help="sds (Score Distillation) or video (sample one clip, then fit the strokes to it).")] = "sds",
+    strength: Annotated[float, typer.Option(help="--method video: SDEdit strength.", min=0.01, max=1.0)] = 0.8,
+    sample_steps: Annotated[int, typer.Option(help="--method video: denoising steps of the whole schedule.", min=1, max=1000)] = 25,
     utilisation: Annotated[float, typer.Option(help="Share of each GPU's peak throughput assumed sustained, in (0, 1].")] = 0.4,
     json_path: Annotated[Optional[Path], typer.Option("--json", help="Also write the estimate as JSON to this file.", dir_okay=False)] = None,
 ) -> None:
     """Count the FLOPs of every part of one step and of the whole run, the memory, and the seconds
     per animation on named GPUs, on the meta device (no weights, no download)."""
-    from sketchmotion.estimate import estimate_run
+    from sketchmotion.estimate import estimate_run, format_flops
     from sketchmotion.io import atomic_write_text
     from sketchmotion.optim import RunConfig
     from sketchmotion.optim.model_defaults import apply_model_defaults, describe_applied
@@ -49,10 +52,13 @@ def estimate(
     if not 0 < utilisation <= 1:
         raise fail(f"--utilisation must be in (0, 1], got {utilisation:g}")
     chunk = parse_vae_chunk(vae_chunk)
+    if method not in ("sds", "video"):
+        raise fail(f"--method must be sds or video, got {method!r}")
     config = RunConfig().with_overrides({
         "sketch": str(sketch), "model": model, "dtype": dtype.value, "preset": preset.value, "motion_kind": motion.value,
         "optim.steps": steps, "optim.num_frames": frames, "optim.render_size": size,
         "optim.passes": passes.value if passes is not None else None, "guidance.vae_chunk": chunk,
+        "method": method, "generation.strength": strength, "generation.steps": sample_steps,
     })
     # as `animate` does: a model folder that records its own settings (--model toy) fills what is unset
     given = [key for option, keys in _SETTINGS_OF_OPTION.items() if option in ctx.params and _given(ctx, option) for key in keys]
@@ -62,6 +68,13 @@ def estimate(
 
     result = estimate_run(config, vae_chunk=chunk, utilisation=utilisation)
     _print_tables(result)
+    if result.generation:
+        console.print(
+            f"--method video: the clip costs {format_flops(result.generation['total'])} once "
+            f"({result.generation['unet_calls']} guided UNet calls and one encode), then each fit step "
+            f"{format_flops(result.flops_per_step['total'])}: {format_flops(result.flops_per_animation, digits=2)} in all",
+            highlight=False,
+        )
     if json_path is not None:
         atomic_write_text(json_path, result.to_json() + "\n")
         console.print(f"wrote {json_path}")

@@ -418,6 +418,10 @@ class RunEstimate:
     seconds: dict[str, float]
     cpu_seconds_per_step: float
     regularizers: list[str] = field(default_factory=list)
+    method: str = "sds"
+    generation: dict[str, int] = field(default_factory=dict)
+    """``--method video``: the one-off sampling (``unet_calls``, ``unet``, ``vae_encode``, ``total``
+    FLOPs; the VAE decode of the clip is not counted); ``flops_per_step`` is then the fit's step."""
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict (keys as the attributes)."""
@@ -612,6 +616,22 @@ def estimate_run(
             "memory": gpu.memory_bytes, "seconds": animation_seconds(name, by_mode[mode]), "source": gpu.source,
         }
     per_step = by_mode[run_mode]
+    generation: dict[str, int] = {}
+    flops_per_animation = per_step["total"] * optim.steps
+    if config.method == "video":
+        # sample once (strength x steps guided UNet calls, one encode of the still clip), then fit the
+        # strokes to the clip with target-video guidance: a single pass without the prior
+        calls = max(1, round(config.generation.strength * config.generation.steps))
+        generation = {"unet_calls": calls, "unet": calls * prior.unet_call, "vae_encode": prior.vae_forward}
+        generation["total"] = generation["unet"] + generation["vae_encode"]
+        fit = _step_flops(prior, parts, "single", False, paper_schedule=paper, refine_steps=optim.refine_steps)
+        per_step = {**fit, "unet": 0, "vae_encode": 0, "vae_backward": 0}
+        per_step["total"] = sum(value for key, value in per_step.items() if key != "total")
+        flops_per_animation = generation["total"] + per_step["total"] * optim.steps
+        for name, info in gpus.items():
+            fit_seconds = seconds(sum(per_step[part] for part in _SKETCH_PARTS), name, torch.float32, utilisation)
+            info["seconds"] = (seconds(generation["unet"], name, unet_dtype, utilisation)
+                               + seconds(generation["vae_encode"], name, weights_dtype, utilisation) + optim.steps * fit_seconds)
     return RunEstimate(
         model=configs.model,
         model_source=configs.source,
@@ -632,12 +652,14 @@ def estimate_run(
         unet_call=prior.unet_call,
         flops_per_step=per_step,
         flops_by_mode=by_mode,
-        flops_per_animation=per_step["total"] * optim.steps,
+        flops_per_animation=flops_per_animation,
         prompt_encoding=prior.prompt_encoding,
         memory=memory,
         gpus=gpus,
         seconds={name: info["seconds"] for name, info in gpus.items()},
         cpu_seconds_per_step=per_step["total"] / CPU_MEASURED_FLOPS_PER_SECOND,
+        method=config.method,
+        generation=generation,
         regularizers=list(parts.regularizers),
     )
 

@@ -164,6 +164,73 @@ def _object_views(config: RunConfig, sketch, device: torch.device, log, componen
     return views
 
 
+def still_clip(sketch, num_frames: int, size: int) -> torch.Tensor:
+    """The sketch's rest pose in every frame: ``(F, 3, size, size)`` float32 in [0, 1] over white."""
+    from .render import coverage_to_rgb, rasterize
+
+    points = sketch.points[None].expand(num_frames, -1, -1)
+    return coverage_to_rgb(rasterize(points, sketch.segments, sketch.segment_widths, size, canvas_size=sketch.canvas_size))
+
+
+def generated_clip(config: RunConfig, sketch, device: torch.device, log: Callable[[str], None], components=None,
+                   folder: RunFolder | None = None) -> torch.Tensor:
+    """``--method video``'s clip ``(F, 3, S, S)`` float32 in [0, 1] (CPU): read from ``folder`` when
+    it holds one (a resumed run never samples again), else sampled from the prior
+    (:class:`~sketchmotion.guidance.generate.VideoGenerator`) from the still sketch at the model's
+    frame size, seeded by ``optim.seed``."""
+    if folder is not None and folder.generated_path.exists():
+        import numpy as np
+
+        with np.load(folder.generated_path) as data:
+            frames = torch.from_numpy(data["frames"].copy())
+        log(f"generated clip read from {folder.generated_path}")
+        return frames.permute(0, 3, 1, 2).float() / 255.0
+    if not config.prompt:
+        raise ConfigError("--method video needs a prompt")
+    from .guidance.generate import VideoGenerator
+    from .pretrained import load_text_to_video
+
+    if components is None:
+        components = load_text_to_video(
+            config.model, device, resolve_dtype(config.dtype, device), config.revision,
+            local_files_only=True if config.offline else None,
+        )
+    generator_model = VideoGenerator(components, config.prompt, config.negative_prompt, config.generation)
+    size = generator_model.frame_size or config.optim.render_size
+    started = time.perf_counter()
+    clip = generator_model.sample(still_clip(sketch, config.optim.num_frames, size).to(device),
+                                  torch.Generator().manual_seed(config.optim.seed))
+    log(f"generated a {clip.shape[0]}-frame clip at {size} px in {generator_model.unet_calls} guided UNet calls "
+        f"({time.perf_counter() - started:.1f} s); fitting the strokes to it")
+    return clip
+
+
+def _resized(frames: torch.Tensor, size: int) -> torch.Tensor:
+    import torch.nn.functional as F
+
+    if frames.shape[-1] == size and frames.shape[-2] == size:
+        return frames
+    return F.interpolate(frames, size=(size, size), mode="bilinear", align_corners=False, antialias=True)
+
+
+def write_generated(folder: RunFolder, frames: torch.Tensor, fps: float) -> None:
+    """The generated clip into the run folder: ``generated.npz`` (the fit's target, what a resume
+    reads), ``generated.mp4`` and the filmstrip ``generated.png``; each written atomically."""
+    import imageio.v3 as iio
+    import numpy as np
+
+    from .io import atomic_path
+    from .writers.mp4 import write_video_frames
+
+    rgb = (frames.clamp(0, 1).permute(0, 2, 3, 1) * 255.0 + 0.5).to(torch.uint8).numpy()
+    with atomic_path(folder.generated_path, suffix=".npz") as tmp:
+        np.savez_compressed(tmp, frames=rgb)
+    write_video_frames(folder.generated_video_path, rgb, fps)
+    strip = np.concatenate(list(rgb), axis=1)
+    with atomic_path(folder.generated_picture_path, suffix=".png") as tmp:
+        iio.imwrite(tmp, strip)
+
+
 def estimate_line(config: RunConfig, sketch, device: torch.device) -> str | None:
     """The one-line cost estimate logged before the first step (:meth:`RunEstimate.one_line`), with
     the CPU warning appended when the run is on a CPU and a step would take over a minute.
@@ -231,7 +298,14 @@ def animate(
     torch.manual_seed(config.optim.seed)
     network = dataclasses.replace(config.motion, seed=config.optim.seed)  # the run's one seed initialises the network
     model = build_motion_model(config.motion_kind, sketch, config.optim.num_frames, network).to(device)
-    guidance = build_guidance(config, sketch, device, log, components=components)
+    generated = None
+    if config.method == "video":  # generate, then fit: the clip is the target
+        from .guidance.target import TargetVideoGuidance
+
+        generated = generated_clip(config, sketch, device, log, components=components, folder=folder if resume else None)
+        guidance = TargetVideoGuidance(_resized(generated, config.optim.render_size)).to(device)
+    else:
+        guidance = build_guidance(config, sketch, device, log, components=components)
 
     regularizers = []
     losses = config.losses
@@ -242,6 +316,8 @@ def animate(
 
     run_dir.mkdir(parents=True, exist_ok=True)
     config.save(folder.config_path)
+    if generated is not None and not folder.generated_path.exists():
+        write_generated(folder, generated, config.fps)
     if on_ready is not None:
         on_ready(config.optim.steps)
     started = time.perf_counter()

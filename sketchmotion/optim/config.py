@@ -17,6 +17,7 @@ from typing import Any, Literal, Mapping
 
 from ..errors import ConfigError
 from ..guidance import GuidanceConfig
+from ..guidance.generate import GenerationConfig
 from ..losses import LossConfig
 from ..motion import MotionConfig
 
@@ -144,11 +145,16 @@ class RunConfig:
     """A prompt per object id (``--object ID=PROMPT``): that object, rendered alone, is guided by it
     (the whole drawing by ``prompt`` when one is given)."""
     fps: float = 8.0
+    method: Literal["sds", "video"] = "sds"
+    """``sds``: Score Distillation through the prior (LiveSketch); ``video``: sample ONE clip from the
+    prior conditioned on the still sketch (``generation``), then fit the strokes to it with
+    target-video guidance + LA + ARAP."""
     motion_kind: Literal["livesketch", "field"] = "livesketch"
     preset: str = "paper"
     motion: MotionConfig = field(default_factory=MotionConfig)
     losses: LossConfig = field(default_factory=LossConfig)
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
+    generation: GenerationConfig = field(default_factory=GenerationConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
 
     def to_dict(self) -> dict[str, Any]:
@@ -201,8 +207,8 @@ class RunConfig:
                 setattr(config, key, value)
         if "preset" in given:
             apply_preset(config, given["preset"])
-        if given.get("target"):
-            apply_target_defaults(config)
+        if given.get("target") or given.get("method") == "video":
+            apply_target_defaults(config)  # --method video fits a clip: a target, like --target
         for key, value in given.items():
             if "." in key:
                 section, name = key.split(".", 1)
@@ -226,7 +232,9 @@ class RunConfig:
             raise ConfigError(f"cannot read run config {path}: {exc}") from None
 
 
-_SECTIONS: dict[str, type] = {"motion": MotionConfig, "losses": LossConfig, "guidance": GuidanceConfig, "optim": OptimConfig}
+_SECTIONS: dict[str, type] = {
+    "motion": MotionConfig, "losses": LossConfig, "guidance": GuidanceConfig, "generation": GenerationConfig, "optim": OptimConfig,
+}
 """The nested settings of a :class:`RunConfig`."""
 _TOP_LEVEL = frozenset(f.name for f in dataclasses.fields(RunConfig)) - set(_SECTIONS)
 

@@ -35,12 +35,19 @@ EVAL_NAME = "eval.json"
 """``ablate``'s cached evaluation of the run (with what it was computed from)."""
 PREVIEW_NAME = "animation.svg"
 """``ablate``'s animated-SVG preview of the run."""
+GENERATED_NAME = "generated.npz"
+"""``--method video``: the clip sampled from the prior (``frames``: ``(F, S, S, 3)`` uint8 RGB), the
+fit's target; a resumed run reads it instead of sampling again."""
+GENERATED_VIDEO_NAME = "generated.mp4"
+"""The same clip as a video, to watch."""
+GENERATED_PICTURE = "generated.png"
+"""The same clip as a filmstrip, beside ``filmstrip.png`` (the fitted result)."""
 LOSSES_PICTURE = "losses.png"
 MOTION_PICTURE = "motion.png"
 FILMSTRIP_PICTURE = "filmstrip.png"
 RUN_PICTURES = (LOSSES_PICTURE, MOTION_PICTURE, FILMSTRIP_PICTURE)
 
-_RESULTS = (ANIMATION_NAME, CHECKPOINT_NAME, HISTORY_NAME, EVAL_NAME, PREVIEW_NAME)
+_RESULTS = (ANIMATION_NAME, CHECKPOINT_NAME, HISTORY_NAME, EVAL_NAME, PREVIEW_NAME, GENERATED_NAME)
 """What a run made with one configuration leaves that another must not resume or reuse."""
 
 _NOT_IDENTITY = (("device",), ("motion", "seed"))
@@ -145,6 +152,18 @@ class RunFolder:
     @property
     def preview_path(self) -> Path:
         return self.path / PREVIEW_NAME
+
+    @property
+    def generated_path(self) -> Path:
+        return self.path / GENERATED_NAME
+
+    @property
+    def generated_video_path(self) -> Path:
+        return self.path / GENERATED_VIDEO_NAME
+
+    @property
+    def generated_picture_path(self) -> Path:
+        return self.path / GENERATED_PICTURE
 
     def picture_path(self, name: str) -> Path:
         """The path of one of :data:`RUN_PICTURES`."""

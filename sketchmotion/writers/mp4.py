@@ -71,3 +71,15 @@ def write(animation: Animation, path: Path, options: ExportOptions, frames: Fram
         except (OSError, RuntimeError) as exc:
             raise WriterError(f"ffmpeg failed writing {path}: {exc}") from None
     return path
+
+
+def write_video_frames(path: str | Path, frames: np.ndarray, fps: float = 8.0) -> Path:
+    """Write raw frames ``(N, H, W, 3)`` uint8 RGB as an H.264 MP4 at ``fps``, atomically (odd sizes padded white)."""
+    path = Path(path)
+    rgb = pad_to_even(np.ascontiguousarray(frames, dtype=np.uint8), (255, 255, 255))
+    with atomic_path(path, suffix=".mp4") as tmp:
+        try:
+            _encode(rgb, Fraction(fps).limit_denominator(1_000_000), tmp)
+        except (OSError, RuntimeError) as exc:
+            raise WriterError(f"ffmpeg failed writing {path}: {exc}") from None
+    return path

@@ -1,0 +1,50 @@
+"""Generate-then-fit against SDS through the shipped toy prior: does the prompt still produce its motion?
+
+    .venv/bin/python bench/video_fit.py [--seeds 1] [--sketches horse,wine_glass] [--methods video,sds] [--threads 1]
+
+For every vocabulary prompt x held-out sketch x seed, one ``animate --model toy`` run per method at
+the toy's own defaults: ``sds`` (Score Distillation, the toy's 80 steps) and ``video`` (sample one
+clip by SDEdit from the still sketch, strength 0.8, 25-step DDIM schedule, then fit the strokes to
+it with target-video guidance, the same 80 steps). Scored as ``bench/toy_prior.py`` scores runs:
+sign of the whole-drawing motion (first to last frame), mean displacement, spin, scale, the motion
+metrics and seconds per run (model loaded once).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "bench"))
+sys.path.insert(0, str(ROOT))
+
+from toy_prior import HEADER, run_one, summarise, table_row  # noqa: E402
+
+from sketchmotion.pretrained import TOY_MODEL, load_text_to_video  # noqa: E402
+from sketchmotion.toy_prior.vocabulary import MOTIONS  # noqa: E402
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seeds", type=int, default=1)
+    parser.add_argument("--sketches", default="horse,wine_glass")
+    parser.add_argument("--methods", default="video,sds")
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    components = load_text_to_video(TOY_MODEL, device="cpu")
+    sketches = [ROOT / "examples" / f"{name}.svg" for name in args.sketches.split(",")]
+    print(HEADER, flush=True)
+    for method in args.methods.split(","):
+        settings = {"method": method} if method != "sds" else {}
+        rows = [run_one(components, sketch, motion, seed, settings)
+                for sketch in sketches for motion in MOTIONS for seed in range(args.seeds)]
+        print(table_row(f"--method {method}", summarise(rows)), flush=True)
+
+
+if __name__ == "__main__":
+    main()
