@@ -97,6 +97,14 @@ def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callabl
     return guidance
 
 
+def _load_prior(config: RunConfig, device: torch.device):
+    """The run's text-to-video components, loaded once and shared by all its guidances."""
+    from .pretrained import load_text_to_video
+
+    return load_text_to_video(config.model, device, resolve_dtype(config.dtype, device), config.revision,
+                              local_files_only=True if config.offline else None)
+
+
 def object_prompts(config: RunConfig, sketch) -> dict[str, str]:
     """The run's prompt per object id: the objects file's ``prompts``, then ``config.object_prompts``.
 
@@ -136,14 +144,10 @@ def _object_views(config: RunConfig, sketch, device: torch.device, log, componen
     distinct prompt, all on ONE loaded model."""
     from .guidance import SDSGuidance
     from .optim import GuidedView
-    from .pretrained import load_text_to_video
 
     shared_model = components is not None
     if components is None:
-        components = load_text_to_video(
-            config.model, device, resolve_dtype(config.dtype, device), config.revision,
-            local_files_only=True if config.offline else None,
-        )
+        components = _load_prior(config, device)
     elif components.device != device:
         raise ConfigError(f"the loaded model is on {components.device}, the run wants {device}")
     distinct = list(dict.fromkeys(([config.prompt] if config.prompt else []) + list(prompts.values())))
@@ -188,13 +192,9 @@ def generated_clip(config: RunConfig, sketch, device: torch.device, log: Callabl
     if not config.prompt:
         raise ConfigError("--method video needs a prompt")
     from .guidance.generate import VideoGenerator
-    from .pretrained import load_text_to_video
 
     if components is None:
-        components = load_text_to_video(
-            config.model, device, resolve_dtype(config.dtype, device), config.revision,
-            local_files_only=True if config.offline else None,
-        )
+        components = _load_prior(config, device)
     generator_model = VideoGenerator(components, config.prompt, config.negative_prompt, config.generation)
     size = generator_model.frame_size or config.optim.render_size
     started = time.perf_counter()
@@ -203,14 +203,6 @@ def generated_clip(config: RunConfig, sketch, device: torch.device, log: Callabl
     log(f"generated a {clip.shape[0]}-frame clip at {size} px in {generator_model.unet_calls} guided UNet calls "
         f"({time.perf_counter() - started:.1f} s); fitting the strokes to it")
     return clip
-
-
-def _resized(frames: torch.Tensor, size: int) -> torch.Tensor:
-    import torch.nn.functional as F
-
-    if frames.shape[-1] == size and frames.shape[-2] == size:
-        return frames
-    return F.interpolate(frames, size=(size, size), mode="bilinear", align_corners=False, antialias=True)
 
 
 def write_generated(folder: RunFolder, frames: torch.Tensor, fps: float) -> None:
@@ -245,7 +237,7 @@ def estimate_line(config: RunConfig, sketch, device: torch.device) -> str | None
 
     try:
         estimate = estimate_run(config, sketch=sketch, device=device, free_memory=available_memory(device))
-    except (SketchMotionError, NotImplementedError):
+    except (SketchMotionError, NotImplementedError):  # NotImplementedError: an op without a meta-device kernel
         return None
     line = estimate.one_line()
     warning = estimate.cpu_warning() if device.type == "cpu" else None
@@ -300,10 +292,11 @@ def animate(
     model = build_motion_model(config.motion_kind, sketch, config.optim.num_frames, network).to(device)
     generated = None
     if config.method == "video":  # generate, then fit: the clip is the target
+        from .guidance.sds import resize_frames
         from .guidance.target import TargetVideoGuidance
 
         generated = generated_clip(config, sketch, device, log, components=components, folder=folder if resume else None)
-        guidance = TargetVideoGuidance(_resized(generated, config.optim.render_size)).to(device)
+        guidance = TargetVideoGuidance(resize_frames(generated, config.optim.render_size)).to(device)
     else:
         guidance = build_guidance(config, sketch, device, log, components=components)
 

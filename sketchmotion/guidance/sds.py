@@ -546,12 +546,12 @@ class SDSGuidance:
         Every guidance scale is formed from this pair (:func:`classifier_free_guidance`). The call
         runs under ``torch.autocast`` when :attr:`autocast_dtype` is set.
         """
-        model_in = torch.cat([noisy, noisy]).to(self.dtype)
+        doubled = torch.cat([noisy, noisy])
         t = timestep.to(self.device)
         with torch.autocast(self.device.type, dtype=self.autocast_dtype or torch.float32, enabled=self.autocast_dtype is not None):
-            out = self.unet(model_in, t, encoder_hidden_states=self.text_embeddings).sample
+            out = self.unet(doubled.to(self.dtype), t, encoder_hidden_states=self.text_embeddings).sample
         alpha_bar = self.alphas_cumprod[t].view(-1, 1, 1, 1, 1)
-        eps = epsilon_from_prediction(out.float(), torch.cat([noisy, noisy]).float(), alpha_bar, self.prediction_type)
+        eps = epsilon_from_prediction(out.float(), doubled.float(), alpha_bar, self.prediction_type)
         eps_uncond, eps_cond = eps.chunk(2)
         return eps_uncond, eps_cond
 

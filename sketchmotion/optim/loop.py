@@ -276,7 +276,7 @@ def optimise(
                         clip(model.parameters())
                         optimizers.step()
                     else:
-                        clip(p for group in optimizer.param_groups for p in group["params"])
+                        clip(path_params[0 if optimizer is opt_local else 1])
                         optimizer.step()
                     suffix = "" if pass_name in ("local", "both") else "_global"
                     for name, value in terms.items():
