@@ -1,11 +1,13 @@
 """Generate-then-fit against SDS through the shipped toy prior: does the prompt still produce its motion?
 
     .venv/bin/python bench/video_fit.py [--seeds 1] [--sketches horse,wine_glass] [--methods video,sds] [--threads 1]
+                                        [--video-steps 80,40]
 
 For every vocabulary prompt x held-out sketch x seed, one ``animate --model toy`` run per method at
 the toy's own defaults: ``sds`` (Score Distillation, the toy's 80 steps) and ``video`` (sample one
 clip by SDEdit from the still sketch, strength 0.8, 25-step DDIM schedule, then fit the strokes to
-it with target-video guidance, the same 80 steps). Scored as ``bench/toy_prior.py`` scores runs:
+it with target-video guidance, the same 80 steps, or each of ``--video-steps``: the fit of a
+clean target needs fewer steps than SDS's noisy gradient). Scored as ``bench/toy_prior.py`` scores runs:
 sign of the whole-drawing motion (first to last frame), mean displacement, spin, scale, the motion
 metrics and seconds per run (model loaded once).
 """
@@ -34,16 +36,22 @@ def main() -> None:
     parser.add_argument("--sketches", default="horse,wine_glass")
     parser.add_argument("--methods", default="video,sds")
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--video-steps", default="", help="fit steps of --method video, comma-separated (default: the toy's 80)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     components = load_text_to_video(TOY_MODEL, device="cpu")
     sketches = [ROOT / "examples" / f"{name}.svg" for name in args.sketches.split(",")]
     print(HEADER, flush=True)
+    grids = []
     for method in args.methods.split(","):
-        settings = {"method": method} if method != "sds" else {}
+        if method == "video" and args.video_steps:
+            grids += [(f"--method video --steps {n}", {"method": "video", "optim.steps": int(n)}) for n in args.video_steps.split(",")]
+        else:
+            grids.append((f"--method {method}", {"method": method} if method != "sds" else {}))
+    for name, settings in grids:
         rows = [run_one(components, sketch, motion, seed, settings)
                 for sketch in sketches for motion in MOTIONS for seed in range(args.seeds)]
-        print(table_row(f"--method {method}", summarise(rows)), flush=True)
+        print(table_row(name, summarise(rows)), flush=True)
 
 
 if __name__ == "__main__":

@@ -7,24 +7,24 @@ from typing import Annotated, Optional
 
 import typer
 from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from sketchmotion.ablation import DEFAULT_PRESETS
-from sketchmotion.runs import RunStatus
 
-from .choices import FIT_HELP, PRESET_NAMES, Fit, MotionKind, Optimizer, Schedule
-from .common import console, err_console, fail, guarded
-from .eval_cmd import _CLIP_HELP, _OFFLINE_HELP, _XCLIP_HELP, Device, methods_table, print_skipped
-
-
-_DOING = {RunStatus.ANIMATED: "animating", RunStatus.RESUMED: "resuming", RunStatus.SKIPPED: "finished earlier"}
-"""What the bar says while a run of each status goes on."""
-
-_MANIFEST_HELP = (
-    'Sketches and prompts: JSON Lines {"sketch": "in.svg", "prompt": "…", "name": optional run name} '
-    "(e.g. examples/eval-manifest.jsonl), or a .json object {sketch path: prompt} like examples/prompts.json. "
-    "Paths are relative to the manifest."
+from .batch_cmd import (
+    MANIFEST_HELP as _MANIFEST_HELP,
+    BatchProgress,
+    Executor,
+    ExecutorOption,
+    GpusOption,
+    RayAddressOption,
+    WorkersOption,
+    executor_options,
+    print_summary,
+    split_presets,
 )
+from .choices import FIT_HELP, PRESET_NAMES, Fit, MotionKind, Optimizer, Schedule
+from .common import console, fail, guarded
+from .eval_cmd import _CLIP_HELP, _OFFLINE_HELP, _XCLIP_HELP, Device, methods_table, print_skipped
 
 
 def ablate(
@@ -44,10 +44,15 @@ def ablate(
     fit: Annotated[Fit, typer.Option(help=FIT_HELP)] = Fit.content,
     seed: Annotated[int, typer.Option(help="Seed of every run.")] = 0,
     offline: Annotated[bool, typer.Option("--offline", help=_OFFLINE_HELP)] = False,
+    executor: ExecutorOption = Executor.local,
+    workers: WorkersOption = None,
+    ray_address: RayAddressOption = None,
+    gpus_per_run: GpusOption = None,
 ) -> None:
     """Animate every sketch of MANIFEST with each preset, score every run and print mean ± std per preset.
 
-    Resumable: run the same command again and finished runs are skipped, interrupted ones resumed.
+    `sketchmotion batch --eval` plus the table: resumable (run the same command again and finished
+    runs are skipped, interrupted ones resumed), in this process or on Ray (--executor ray).
     DIR/results.jsonl is an eval manifest (sketchmotion eval --manifest DIR/results.jsonl).
     """
     from sketchmotion.ablation import AblationSettings, plan_runs, run_ablation
@@ -56,51 +61,21 @@ def ablate(
 
     if not manifest.is_file():
         raise fail(f"manifest not found: {manifest}")
-    chosen = [name.strip() for name in presets.split(",") if name.strip()]
-    if not chosen:
-        raise fail("--presets lists no preset")
+    options = executor_options(executor, workers, ray_address, gpus_per_run)
     local_files_only = True if offline else None
     settings = AblationSettings(
-        presets=chosen, steps=steps, num_frames=frames, render_size=size, model=model, device=device.value,
+        presets=split_presets(presets), steps=steps, num_frames=frames, render_size=size, model=model, device=device.value,
         motion_kind=motion.value, regularizer_schedule=schedule.value, optimizer=optimizer.value, fit=fit.value, seed=seed,
         clip_model=clip_model, xclip_model=xclip_model, local_files_only=local_files_only,
     )
     plan_runs(read_manifest(manifest, require=("sketch", "prompt")), out, settings)  # bad input fails before any output
     models = EvalModels(clip_model, xclip_model, device.value, local_files_only)
-    columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.fields[note]}")]
-    with Progress(*columns, console=err_console, transient=False) as bar:
-        overall = bar.add_task("[bold]runs", total=None, note="")
-        current = bar.add_task("", total=None, note="", visible=False)
-
-        def on_run(run) -> None:
-            label = f"{run.preset}/{run.name}"
-            if not run.finished:
-                bar.update(overall, total=run.total, completed=run.index, note=escape(label))
-                skipped = run.status is RunStatus.SKIPPED
-                bar.reset(current, total=run.steps, completed=run.steps if skipped else 0,
-                          description=f"{_DOING[run.status]} {escape(label)}", note="", visible=True)
-            else:
-                bar.update(overall, completed=run.index + 1, note=escape(label) + (" [red]failed[/]" if run.error else ""))
-
-        def on_step(info) -> None:
-            bar.update(current, completed=info.step, total=info.total)
-
-        result = run_ablation(
-            manifest, out, settings, models=models, on_run=on_run, on_step=on_step,
-            log=lambda message: err_console.print(f"[yellow]{escape(message)}[/]", highlight=False),
-        )
-        bar.update(current, visible=False)
-    counts = {status: sum(row.status is status for row in result.rows) for status in RunStatus}
+    with BatchProgress() as progress:
+        result = run_ablation(manifest, out, settings, options, models=models, on_start=progress.on_start,
+                              on_row=progress.on_row, on_workers=progress.on_workers, log=progress.log)
     console.print(methods_table(result.methods, f"{len(result.rows)} runs in {escape(str(out))} (mean ± std per preset)"))
     print_skipped([row.evaluation for row in result.rows if row.evaluation is not None])
-    for row in result.rows:
-        if row.error:
-            console.print(f"[red]{escape(row.preset)}/{escape(row.name)} failed: {escape(row.error)}[/]", highlight=False)
-    console.print(
-        f"{counts[RunStatus.ANIMATED]} animated, {counts[RunStatus.RESUMED]} resumed, "
-        f"{counts[RunStatus.SKIPPED]} finished earlier; wrote {escape(str(result.results_path))}",
-        highlight=False,
-    )
+    print_summary(result, out)
 
 
 def register(app: typer.Typer) -> None:

@@ -8,8 +8,10 @@ from typing import Annotated, List, Optional
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from .choices import PRESET_HELP, Device, DType, FIT_HELP, Fit, MotionKind, Optimizer, Passes, Preset, Schedule
-from .common import console, err_console, fail, guarded
+from .choices import (
+    FIT_HELP, PRESET_HELP, PRIOR_FAMILY_HELP, Device, DType, Fit, MotionKind, Optimizer, Passes, Preset, PriorFamily, Schedule,
+)
+from .common import check_finite_options, check_output_folder, check_outputs, console, err_console, fail, guarded
 
 
 def _terms_text(terms: dict[str, float]) -> str:
@@ -93,6 +95,7 @@ def animate(
     fps: Annotated[float, typer.Option(help="Playback frames per second of the outputs.", min=0.1)] = 8.0,
     model: Annotated[str, typer.Option(help="Text-to-video model: hub id or local folder; 'toy' = the small prior shipped in the package (knows 8 whole-drawing motions; runs on a CPU in under a minute).")] = "ali-vilab/text-to-video-ms-1.7b",
     revision: Annotated[Optional[str], typer.Option(help="Hub revision (branch, tag or commit) of --model.")] = None,
+    prior_family: Annotated[Optional[PriorFamily], typer.Option(help=PRIOR_FAMILY_HELP, show_default=False)] = None,
     offline: Annotated[bool, typer.Option("--offline", help="Never contact the Hugging Face hub: use --model PATH or the local cache only (like HF_HUB_OFFLINE=1).")] = False,
     device: Annotated[Device, typer.Option(help="Where to run: auto picks cuda, then mps, then cpu.")] = Device.auto,
     dtype: Annotated[DType, typer.Option(help="Precision of the prior: auto = float16 on CUDA, float32 elsewhere.")] = DType.auto,
@@ -120,6 +123,7 @@ def animate(
     canvas: Annotated[int, typer.Option(help="Canvas size in px the sketch is fitted into.", min=16, max=4096)] = 256,
     fit: Annotated[Fit, typer.Option(help=FIT_HELP)] = Fit.content,
     method: Annotated[str, typer.Option(help="sds: Score Distillation through the prior (LiveSketch); video: sample ONE clip from the prior conditioned on the still sketch, then fit the strokes to it (far fewer UNet calls).")] = "sds",
+    fitter: Annotated[str, typer.Option(help="How a target clip (--target, --method video) is fitted: joint (the motion network, all frames by the gradient of the image loss) or track (follow the clip frame by frame, each stroke placed by a search, then refine the points: recovers large motions of one stroke across others).")] = "joint",
     strength: Annotated[float, typer.Option(help="--method video: SDEdit strength, the share of the schedule the still sketch is noised to (1 = from pure noise).", min=0.01, max=1.0)] = 0.8,
     sample_steps: Annotated[int, typer.Option(help="--method video: denoising steps of the whole schedule (strength x steps of them run).", min=1, max=1000)] = 25,
     sampler: Annotated[str, typer.Option(help="--method video: ddim or dpm (DPM-Solver++).")] = "ddim",
@@ -130,6 +134,14 @@ def animate(
     export_size: Annotated[int, typer.Option(help="Width in px of exported raster outputs.", min=16, max=4096)] = 512,
 ) -> None:
     """Animate SKETCH following PROMPT and write the outputs (and a resumable run folder)."""
+    # options and output paths are checked before anything loads: a bad one fails now, not after the run
+    check_finite_options(
+        fps=fps, lambda_length=lambda_length, lambda_area=lambda_area, lambda_arap=lambda_arap, guidance_scale=guidance_scale,
+        guidance_scale_global=guidance_scale_global, lr_local=lr_local, lr_global=lr_global, strength=strength,
+        max_segment_length=max_segment_length,
+    )
+    check_outputs(output)
+    check_output_folder(run_dir, "--run-dir")
     from sketchmotion.optim import RunConfig
     from sketchmotion.pipeline import animate as run_animate, load_run_config
 
@@ -159,6 +171,10 @@ def animate(
             raise fail(f"--method must be sds or video, got {method!r}")
         if sampler not in SAMPLERS:
             raise fail(f"--sampler must be one of {', '.join(SAMPLERS)}, got {sampler!r}")
+        if fitter not in ("joint", "track"):
+            raise fail(f"--fitter must be joint or track, got {fitter!r}")
+        if fitter == "track" and target is None and method != "video":
+            raise fail("--fitter track fits a target clip: use it with --target or --method video")
         if method == "video" and (target is not None or not prompt or object_prompt):
             raise fail("--method video samples one clip from PROMPT: give a prompt (and no --target or --object)")
         if frames is None and target is not None:
@@ -169,12 +185,13 @@ def animate(
         config = RunConfig().with_overrides({
             "sketch": str(sketch), "prompt": prompt or "", "negative_prompt": negative_prompt,
             "target": str(target) if target else None, "model": model, "revision": revision, "offline": offline,
+            "prior_family": prior_family.value if prior_family is not None else None,
             "device": device.value, "dtype": dtype.value, "canvas_size": canvas, "fit": fit.value,
             "max_segment_length": max_segment_length, "fps": fps, "motion_kind": motion.value, "preset": preset.value,
             "objects": objects, "object_prompts": prompts_by_object or None, "method": method,
             "generation.strength": strength, "generation.steps": sample_steps, "generation.sampler": sampler,
             "optim.steps": steps, "optim.num_frames": frames, "optim.render_size": size, "optim.seed": seed,
-            "optim.checkpoint_every": checkpoint_every, "optim.regularizer_schedule": schedule.value,
+            "optim.checkpoint_every": checkpoint_every, "optim.regularizer_schedule": schedule.value, "optim.fitter": fitter,
             "optim.passes": passes.value if passes is not None else None,
             "optim.optimizer": optimizer.value if optimizer is not None else None,
             "optim.lr_local": lr_local, "optim.lr_global": lr_global,

@@ -37,7 +37,7 @@ def _root(
 def _register() -> None:
     import importlib
 
-    for module_name in ("inspect_cmd", "normalize_cmd", "export_cmd", "animate_cmd", "estimate_cmd", "eval_cmd", "ablate_cmd"):
+    for module_name in ("inspect_cmd", "normalize_cmd", "export_cmd", "animate_cmd", "estimate_cmd", "eval_cmd", "batch_cmd", "ablate_cmd"):
         try:
             module = importlib.import_module(f"sketchmotion_cli.{module_name}")
         except ModuleNotFoundError as exc:

@@ -13,6 +13,7 @@ from typing import Iterable
 
 from sketchmotion.motion import MOTION_KINDS
 from sketchmotion.optim import OPTIMIZERS, PASSES, PRESETS, REGULARIZER_SCHEDULES
+from sketchmotion.pretrained.families import FAMILIES
 from sketchmotion.svg.reader import FITS
 
 
@@ -26,6 +27,11 @@ Schedule = _choices("Schedule", REGULARIZER_SCHEDULES)
 Passes = _choices("Passes", PASSES)
 Optimizer = _choices("Optimizer", OPTIMIZERS)
 Fit = _choices("Fit", FITS)
+PriorFamily = _choices("PriorFamily", FAMILIES)
+PRIOR_FAMILY_HELP = (
+    "Family of the text-to-video model: modelscope (UNet3D: ModelScope, ZeroScope), animatediff (SD-1.5 + motion "
+    "adapter) or wan (Wan 2.1, flow matching); default: read from the folder's model_index.json or the known hub id."
+)
 
 PRESET_HELP = "Named settings: " + "; ".join(f"{name}: {preset.description}" for name, preset in PRESETS.items()) + "."
 PRESET_NAMES = ", ".join(PRESETS)

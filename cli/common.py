@@ -1,11 +1,14 @@
-"""Shared CLI plumbing: consoles, the error guard that maps library errors to exit codes."""
+"""Shared CLI plumbing: consoles, the error guard that maps library errors to exit codes, and the
+checks every command runs on its options and output paths before any work starts."""
 
 from __future__ import annotations
 
 import functools
 import logging
+import math
 import warnings
-from typing import Callable, TypeVar
+from pathlib import Path
+from typing import Callable, Optional, Sequence, TypeVar
 
 import typer
 from rich.console import Console
@@ -52,6 +55,56 @@ def guarded(func: F) -> F:
             raise fail(f"internal error: {exc.__class__.__name__}: {_escape(str(exc))}", EXIT_INTERNAL) from None
 
     return wrapper  # type: ignore[return-value]
+
+
+def check_finite_options(**values: Optional[float]) -> None:
+    """Refuse (a red line, exit 2) any of the float options given by name that is NaN or infinite.
+
+    Click's ranges let ``inf`` (above any minimum) and ``nan`` (compares false) through; called at
+    the top of a command, before anything loads. Names are the parameters' (``lambda_arap``).
+    """
+    for name, value in values.items():
+        if value is not None and not math.isfinite(value):
+            raise fail(f"--{name.replace('_', '-')} must be a finite number, got {value}")
+
+
+def check_output_file(path: Optional[Path], option: str = "--output") -> None:
+    """Refuse an output file that cannot be written: an existing folder, or a parent that is a file
+    (or not writable). Writes nothing; missing folders on the way are created when writing."""
+    if path is None:
+        return
+    if path.is_dir():
+        raise fail(f"{option} {_escape(str(path))} is a folder; give a file name")
+    _check_writable(path)
+
+
+def check_output_folder(path: Optional[Path], option: str) -> None:
+    """Refuse an output folder that cannot be made: an existing file, or a parent that is a file."""
+    if path is None:
+        return
+    if path.exists() and not path.is_dir():
+        raise fail(f"{option} {_escape(str(path))} is a file, not a folder")
+    _check_writable(path)
+
+
+def check_outputs(outputs: Optional[Sequence[str]]) -> None:
+    """Check ``-o`` outputs of an animation (format by extension, not given twice, writable place)
+    with :func:`sketchmotion.writers.check_outputs`; its errors exit 2 through :func:`guarded`."""
+    if not outputs:
+        return
+    from sketchmotion.writers import check_outputs as check_animation_outputs
+
+    check_animation_outputs(list(outputs))
+
+
+def _check_writable(path: Path) -> None:
+    from sketchmotion.errors import OutputPathError
+    from sketchmotion.io import check_writable_path
+
+    try:
+        check_writable_path(path)
+    except OutputPathError as exc:
+        raise fail(_escape(str(exc))) from None
 
 
 def _escape(text: str) -> str:

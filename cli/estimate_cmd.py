@@ -130,10 +130,15 @@ def _print_tables(result) -> None:
     modes = Table(title="VAE modes", title_justify="left")
     for column in ("mode", "per step", "VAE graph", "peak"):
         modes.add_column(column, justify="left" if column == "mode" else "right")
-    for key, label in (("one_graph", "one graph"), ("chunked", f"chunks of {result.memory['chunked']['chunk']}")):
+    rows = [("one_graph", "one graph")]
+    if result.memory["chunked"] is not None:
+        rows.append(("chunked", f"chunks of {result.memory['chunked']['chunk']}"))
+    for key, label in rows:
         memory = result.memory[key]
         modes.add_row(label, format_flops(result.flops_by_mode[key]["total"]), format_bytes(memory["vae_graph"]), format_bytes(memory["peak"]))
     console.print(modes)
+    if result.memory["chunked"] is None:
+        console.print(f"(the {result.family} VAE encodes the clip as a whole: it has no chunked mode)", highlight=False)
     console.print(
         f"peak = resident weights ({format_bytes(weights['resident'])}) + motion-network state "
         f"({format_bytes(result.memory['motion_state'])}) + the mode's activations",

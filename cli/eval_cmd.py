@@ -10,7 +10,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from .choices import Device
-from .common import console, err_console, fail, guarded
+from .common import check_output_file, console, err_console, fail, guarded
 
 if TYPE_CHECKING:
     from sketchmotion.evaluation.records import Evaluation
@@ -128,8 +128,7 @@ def eval_command(
         raise fail("--sketch and --prompt apply to one RESULT; with --manifest put them on each line")
     if sketch is not None and not sketch.is_file():
         raise fail(f"sketch not found: {sketch}")
-    if json_path is not None and json_path.is_dir():
-        raise fail(f"--json {json_path} is a folder; give a file name")
+    check_output_file(json_path, "--json")
     models = EvalModels(clip_model, xclip_model, device.value, True if offline else None)
 
     if manifest is not None:

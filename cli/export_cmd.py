@@ -13,7 +13,7 @@ from sketchmotion.animation import Animation
 from sketchmotion.errors import ConfigError
 from sketchmotion.writers import playback_order, supported_extensions, write_outputs, writer_for
 
-from .common import console, fail, guarded
+from .common import check_finite_options, check_outputs, console, fail, guarded
 
 _OUTPUT_HELP = (
     f"Output path; its extension picks the format ({', '.join(supported_extensions())}; .svg is animated, "
@@ -59,6 +59,8 @@ def export(
     """Write a saved animation to one or more outputs (e.g. -o out.gif -o out.mp4 -o out.svg -o frames/)."""
     if not outputs:
         raise fail(f"no output given: add -o with one of {', '.join(supported_extensions())} or a folder/ for frames")
+    check_finite_options(fps=fps)
+    check_outputs(outputs)
     animation = Animation.load(_animation_file(animation_path))
     if fps is not None:
         if not (fps > 0 and math.isfinite(fps)):

@@ -14,7 +14,7 @@ from sketchmotion.errors import InputError
 from sketchmotion.runs import RUN_PICTURES
 
 from .choices import FIT_HELP, Fit
-from .common import console, err_console, guarded
+from .common import check_finite_options, check_output_file, console, err_console, guarded
 
 MAX_STROKE_ROWS = 40
 MAX_OBJECT_ROWS = 40
@@ -58,6 +58,8 @@ def inspect(
     ] = "groups",
 ) -> None:
     """Show the strokes, objects, control points, Delaunay mesh and canvas mapping of an SVG sketch, or summarise a run folder."""
+    check_finite_options(max_segment_length=max_segment_length)
+    check_output_file(output)
     if target.is_dir():
         _inspect_run(target, as_json, pictures)
         return
@@ -146,7 +148,7 @@ def _inspect_svg(
     if output is not None:
         write_mesh_picture(sketch, output, size=size, triangles=triangles)
     if as_json:
-        typer.echo(json.dumps(summary, indent=2))
+        typer.echo(json.dumps(summary, indent=2, allow_nan=False))  # strict JSON: the reader refuses non-finite values
         if output is not None:
             err_console.print(f"wrote {escape(str(output))}", highlight=False, soft_wrap=True)
         return

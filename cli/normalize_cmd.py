@@ -11,7 +11,7 @@ from rich.markup import escape
 from sketchmotion.errors import InputError
 
 from .choices import FIT_HELP, Fit
-from .common import console, err_console, guarded
+from .common import check_finite_options, check_output_file, console, err_console, guarded
 
 
 def register(app: typer.Typer) -> None:
@@ -47,6 +47,8 @@ def normalize(
     By default the result keeps the input's viewBox and coordinates, so it renders like the input
     (fills, text and other things the tool does not draw aside: they are listed as warnings).
     """
+    check_finite_options(max_segment_length=max_segment_length)
+    check_output_file(output)
     from sketchmotion.io import atomic_write_text
     from sketchmotion.svg.reader import load_sketch
     from sketchmotion.svg.writer import sketch_to_svg

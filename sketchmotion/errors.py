@@ -28,6 +28,10 @@ class ConfigError(InputError):
     """An option or configuration value is out of range or inconsistent."""
 
 
+class OutputPathError(InputError):
+    """An output path cannot be written where it points (a parent is a file, no permission, ...). CLI exit code 2."""
+
+
 class ModelNotFoundError(InputError):
     """Model weights are not available locally (offline, not cached, or an incomplete folder)."""
 

@@ -52,7 +52,7 @@ from .cost import (
     seconds,
     track_memory,
 )
-from .errors import ConfigError, MissingDependencyError
+from .errors import ConfigError, InputError, MissingDependencyError
 from .optim.config import RunConfig
 from .pretrained.layouts import DEFAULT_TEXT_TO_VIDEO, RENAMED_HUB_IDS
 from .pretrained.toy import TOY_MODEL, TOY_MODEL_DIR
@@ -73,6 +73,15 @@ __all__ = [
 MODELSCOPE_CONFIGS = Path(__file__).resolve().parent / "pretrained" / "configs" / "modelscope"
 """The configs of ``ali-vilab/text-to-video-ms-1.7b`` shipped with the package (unet, vae,
 text_encoder, scheduler): its cost is known offline, before anything is downloaded."""
+WAN_CONFIGS = Path(__file__).resolve().parent / "pretrained" / "configs" / "wan2.1-t2v-1.3b"
+"""The configs of ``Wan-AI/Wan2.1-T2V-1.3B-Diffusers`` shipped with the package (transformer, vae, text_encoder)."""
+SHIPPED_CONFIGS = {
+    DEFAULT_TEXT_TO_VIDEO: MODELSCOPE_CONFIGS,
+    "cerspense/zeroscope_v2_576w": MODELSCOPE_CONFIGS,  # ModelScope's architecture, fine-tuned at 576 x 320
+    "cerspense/zeroscope_v2_XL": MODELSCOPE_CONFIGS,
+    "Wan-AI/Wan2.1-T2V-1.3B-Diffusers": WAN_CONFIGS,
+}
+"""Hub ids whose configs ship with sketchmotion (their native frame sizes: :data:`~sketchmotion.pretrained.families.KNOWN_MODELS`)."""
 
 PASS_KINDS = ("two", "single", "fused")
 """The values of ``optim.passes`` the estimate knows how to compose (see the module docstring)."""
@@ -95,9 +104,11 @@ _STATE_BYTES_PER_PARAMETER = 16
 class ModelConfigs:
     """The configs of a text-to-video model's parts, read without weights.
 
-    ``unet``, ``vae``, ``text_encoder``: the parts' ``config.json`` as dicts; ``max_tokens``: the
-    tokenizer's ``model_max_length`` (else the text encoder's positions); ``source``: where they
-    were read (for messages).
+    ``unet``, ``vae``, ``text_encoder``: the parts' ``config.json`` as dicts (``unet``: the
+    denoiser, a UNet or Wan's transformer); ``max_tokens``: the tokenizer's ``model_max_length``
+    (else the text encoder's positions); ``source``: where they were read (for messages);
+    ``family``: :data:`~sketchmotion.pretrained.families.FAMILIES`; ``native``: the model's own
+    ``(height, width)`` when known (hub table, ``sketchmotion.json``).
     """
 
     model: str
@@ -106,19 +117,31 @@ class ModelConfigs:
     vae: Mapping[str, Any]
     text_encoder: Mapping[str, Any]
     max_tokens: int
+    family: str = "modelscope"
+    native: tuple[int, int] | None = None
 
     @property
     def vae_factor(self) -> int:
-        """Pixels per latent cell: 2^(VAE blocks - 1) (8 for ModelScope)."""
+        """Pixels per latent cell: 2^(VAE blocks - 1) (8 for ModelScope), Wan's ``scale_factor_spatial`` (8)."""
+        if self.family == "wan":
+            return int(self.vae.get("scale_factor_spatial") or 8)
         return 2 ** (len(self.vae.get("block_out_channels", (64,))) - 1)
 
     @property
-    def native_frame_size(self) -> int | None:
-        """The UNet's ``sample_size`` x the VAE factor, px (256 for ModelScope); None if unknown."""
+    def native_frame_shape(self) -> tuple[int, int] | None:
+        """``(height, width)`` px of the model's frames: known, else the UNet's ``sample_size`` x the VAE factor."""
+        if self.native:
+            return self.native
         sample = self.unet.get("sample_size")
         if isinstance(sample, (list, tuple)):
             sample = sample[0]
-        return int(sample) * self.vae_factor if sample else None
+        return (int(sample) * self.vae_factor,) * 2 if sample else None
+
+    @property
+    def native_frame_size(self) -> int | None:
+        """The native frame side, px (256 for ModelScope; the height of a non-square model); None if unknown."""
+        shape = self.native_frame_shape
+        return shape[0] if shape else None
 
 
 def _read_json(path: Path) -> dict[str, Any]:
@@ -142,10 +165,30 @@ def _max_tokens(folder: Path, text_encoder: Mapping[str, Any]) -> int:
     return int(text_encoder.get("max_position_embeddings", 77))
 
 
-def _folder_configs(model: str, folder: Path, source: str) -> ModelConfigs:
-    unet, vae = _read_json(folder / "unet" / "config.json"), _read_json(folder / "vae" / "config.json")
-    text_encoder = _read_json(folder / "text_encoder" / "config.json")
-    return ModelConfigs(model, source, unet, vae, text_encoder, _max_tokens(folder, text_encoder))
+def _folder_configs(model: str, folder: Path, source: str, family: str | None = None) -> ModelConfigs:
+    from .pretrained.families import DENOISER_PART, detect_family, native_clip
+    from .pretrained.toy import model_defaults
+
+    try:
+        family = family or detect_family(folder) or "modelscope"
+    except InputError as exc:
+        raise ConfigError(f"cannot estimate {model}: {exc}") from None
+    unet = _read_json(folder / DENOISER_PART[family] / "config.json")
+    vae, text_encoder = _read_json(folder / "vae" / "config.json"), _read_json(folder / "text_encoder" / "config.json")
+    native = None
+    known = native_clip(model)
+    recorded = model_defaults(folder)
+    if known:
+        native = (known[1], known[2])
+    elif recorded.get("frame_size"):
+        value = recorded["frame_size"]
+        native = (int(value[0]), int(value[-1])) if isinstance(value, (list, tuple)) else (int(value),) * 2
+    elif family == "wan" and recorded.get("size"):
+        native = (int(recorded["size"]),) * 2
+    max_tokens = _max_tokens(folder, text_encoder)
+    if family == "wan":
+        max_tokens = min(max_tokens, 512)
+    return ModelConfigs(model, source, unet, vae, text_encoder, max_tokens, family, native)
 
 
 def model_configs(model: str, revision: str | None = None) -> ModelConfigs:
@@ -158,8 +201,9 @@ def model_configs(model: str, revision: str | None = None) -> ModelConfigs:
             lacks ``unet/config.json``, ``vae/config.json`` or ``text_encoder/config.json``.
     """
     name = str(model).strip()
-    if RENAMED_HUB_IDS.get(name.lower(), name) == DEFAULT_TEXT_TO_VIDEO:
-        return _folder_configs(DEFAULT_TEXT_TO_VIDEO, MODELSCOPE_CONFIGS, "configs shipped with sketchmotion")
+    canonical = RENAMED_HUB_IDS.get(name.lower(), name)
+    if canonical in SHIPPED_CONFIGS:
+        return _folder_configs(canonical, SHIPPED_CONFIGS[canonical], "configs shipped with sketchmotion")
     if name == TOY_MODEL:
         return _folder_configs(TOY_MODEL, TOY_MODEL_DIR, "the shipped toy prior")
     folder = Path(name).expanduser()
@@ -168,8 +212,11 @@ def model_configs(model: str, revision: str | None = None) -> ModelConfigs:
     from .errors import ModelNotFoundError
     from .pretrained.source import resolve_model_source
 
+    from .pretrained.families import FAMILY_LAYOUTS
+    from .pretrained.text_to_video import choose_family
+
     try:
-        source = resolve_model_source(name, revision, local_files_only=True)
+        source = resolve_model_source(name, revision, local_files_only=True, layout=FAMILY_LAYOUTS[choose_family(name)])
     except (ModelNotFoundError, MissingDependencyError) as exc:
         raise ConfigError(
             f"cannot estimate {name}: its configs are unknown offline ({exc}); pass --model PATH to a folder "
@@ -213,34 +260,51 @@ class _PriorCounts:
     parameters: dict[str, int]
 
 
-def _count_prior(configs: ModelConfigs, num_frames: int, frame_size: int, unet_dtype: torch.dtype,
+def _count_prior(configs: ModelConfigs, num_frames: int, frame_size: int | tuple[int, int], unet_dtype: torch.dtype,
                  vae_dtype: torch.dtype) -> _PriorCounts:
     """The prior's parts on the meta device: FLOPs of the guided UNet call, the encoder forward and
     forward+backward, the prompt encoding, the UNet call's activation peak, parameters per part.
 
     Cached per process (a pure function of the configs and shapes): ``ablate`` and test suites
     estimate many runs of one model."""
-    key = json.dumps([configs.unet, configs.vae, configs.text_encoder], sort_keys=True, default=str)
+    key = json.dumps([configs.family, configs.unet, configs.vae, configs.text_encoder], sort_keys=True, default=str)
+    shape = (frame_size, frame_size) if isinstance(frame_size, int) else tuple(frame_size)
     try:
-        counts = _count_prior_cached(key, configs.max_tokens, num_frames, frame_size, unet_dtype, vae_dtype)
+        counts = _count_prior_cached(key, configs.max_tokens, num_frames, shape, unet_dtype, vae_dtype)
     except ConfigError as exc:
         raise ConfigError(f"cannot estimate {configs.model} ({configs.source}): {exc}") from None
     return dataclasses.replace(counts, parameters=dict(counts.parameters))
 
 
-@functools.lru_cache(maxsize=16)
-def _count_prior_cached(key: str, max_tokens: int, num_frames: int, frame_size: int, unet_dtype: torch.dtype,
-                        vae_dtype: torch.dtype) -> _PriorCounts:
-    unet_config, vae_config, text_config_dict = json.loads(key)
-    configs = ModelConfigs("", "", unet_config, vae_config, text_config_dict, max_tokens)
+def _build_prior_twins(configs: ModelConfigs):
+    """Weightless meta-device twins ``(denoiser, vae, text_encoder, text_width)`` of the family's classes."""
     diffusers, transformers = _diffusers()
+    family = configs.family
     try:
-        unet = _meta_twin(lambda: diffusers.UNet3DConditionModel.from_config(dict(configs.unet)))
-        vae = _meta_twin(lambda: diffusers.AutoencoderKL.from_config(dict(configs.vae)))
-        text_config = transformers.CLIPTextConfig.from_dict(dict(configs.text_encoder))
-        text_encoder = _meta_twin(lambda: transformers.CLIPTextModel(text_config))
+        if family == "wan":
+            unet = _meta_twin(lambda: diffusers.WanTransformer3DModel.from_config(dict(configs.unet)))
+            vae = _meta_twin(lambda: diffusers.AutoencoderKLWan.from_config(dict(configs.vae)))
+            text_config = transformers.UMT5Config.from_dict(dict(configs.text_encoder))
+            text_encoder = _meta_twin(lambda: transformers.UMT5EncoderModel(text_config))
+            width = int(configs.unet.get("text_dim") or text_config.d_model)
+        else:
+            denoiser = diffusers.UNetMotionModel if family == "animatediff" else diffusers.UNet3DConditionModel
+            unet = _meta_twin(lambda: denoiser.from_config(dict(configs.unet)))
+            vae = _meta_twin(lambda: diffusers.AutoencoderKL.from_config(dict(configs.vae)))
+            text_config = transformers.CLIPTextConfig.from_dict(dict(configs.text_encoder))
+            text_encoder = _meta_twin(lambda: transformers.CLIPTextModel(text_config))
+            width = int(configs.unet.get("cross_attention_dim") or text_config.hidden_size)
     except (TypeError, ValueError, KeyError, AttributeError) as exc:
-        raise ConfigError(f"the model's configs do not build a UNet3D / AutoencoderKL / CLIP text model: {exc}") from None
+        raise ConfigError(f"the model's configs do not build the {family} family's denoiser / VAE / text encoder: {exc}") from None
+    return unet, vae, text_encoder, width
+
+
+@functools.lru_cache(maxsize=16)
+def _count_prior_cached(key: str, max_tokens: int, num_frames: int, shape: tuple[int, int], unet_dtype: torch.dtype,
+                        vae_dtype: torch.dtype) -> _PriorCounts:
+    family, unet_config, vae_config, text_config_dict = json.loads(key)
+    configs = ModelConfigs("", "", unet_config, vae_config, text_config_dict, max_tokens, family)
+    unet, vae, text_encoder, width = _build_prior_twins(configs)
     parameters = {
         "unet": _parameters(unet),
         "vae": _parameters(vae),
@@ -250,18 +314,32 @@ def _count_prior_cached(key: str, max_tokens: int, num_frames: int, frame_size: 
     torch.nn.Module.to(unet, unet_dtype)  # nn.Module.to: no diffusers casting rules for a weightless twin
     torch.nn.Module.to(vae, vae_dtype)
 
-    latent = frame_size // configs.vae_factor
+    height, frame_width = shape
+    factor = configs.vae_factor
+    latent_frames = (num_frames - 1) // 4 + 1 if family == "wan" else num_frames
     channels = int(configs.unet.get("in_channels", 4))
-    width = int(configs.unet.get("cross_attention_dim") or text_config.hidden_size)
-    noisy = torch.empty(2, channels, num_frames, latent, latent, device="meta", dtype=unet_dtype)
+    noisy = torch.empty(2, channels, latent_frames, height // factor, frame_width // factor, device="meta", dtype=unet_dtype)
     text = torch.empty(2, configs.max_tokens, width, device="meta", dtype=unet_dtype)
+    if family == "animatediff":  # one embedding per frame (the frames run as a batch)
+        text = text.repeat_interleave(num_frames, dim=0)
     timestep = torch.full((1,), 500, device="meta", dtype=torch.long)
+
+    def guided_call():
+        if family == "wan":
+            return unet(hidden_states=noisy, timestep=torch.full((2,), 500.0, device="meta", dtype=unet_dtype),
+                        encoder_hidden_states=text, return_dict=False)[0]
+        return unet(noisy, timestep, encoder_hidden_states=text).sample
+
     # memory with the fused attention kernels a GPU runs (track_memory: no attention matrix held);
     # a forward counts the same FLOPs either way
     with torch.no_grad(), track_memory() as unet_memory:
-        _, unet_call = count_flops(lambda: unet(noisy, timestep, encoder_hidden_states=text))
+        _, unet_call = count_flops(guided_call)
 
-    pixels = torch.empty(num_frames, int(configs.vae.get("in_channels", 3)), frame_size, frame_size, device="meta", dtype=vae_dtype)
+    in_channels = int(configs.vae.get("in_channels", 3))
+    if family == "wan":  # the causal VAE takes the clip (1, 3, F, H, W)
+        pixels = torch.empty(1, in_channels, num_frames, height, frame_width, device="meta", dtype=vae_dtype)
+    else:
+        pixels = torch.empty(num_frames, in_channels, height, frame_width, device="meta", dtype=vae_dtype)
     with torch.no_grad():
         _, vae_forward = count_flops(lambda: vae.encode(pixels).latent_dist.mean)
     # the backward by torch's standard decomposition of attention (FACTS.md's numbers; the fused
@@ -418,6 +496,10 @@ class RunEstimate:
     seconds: dict[str, float]
     cpu_seconds_per_step: float
     regularizers: list[str] = field(default_factory=list)
+    family: str = "modelscope"
+    """The prior family counted (:data:`~sketchmotion.pretrained.families.FAMILIES`)."""
+    frame_shape: list[int] = field(default_factory=list)
+    """``[height, width]`` px of the frames given to the VAE (``frame_size`` is the height)."""
     method: str = "sds"
     generation: dict[str, int] = field(default_factory=dict)
     """``--method video``: the one-off sampling (``unet_calls``, ``unet``, ``vae_encode``, ``total``
@@ -535,16 +617,24 @@ def estimate_run(
     weights_dtype = _run_dtype(config.dtype, dtype)
     unet_dtype = _unet_dtype(weights_dtype, getattr(config.guidance, "unet_autocast", "off"))
     configs = model_configs(config.model, config.revision)
-    frame_size = int(config.guidance.render_size or configs.native_frame_size or optim.render_size)
-    if frame_size % configs.vae_factor:
-        raise ConfigError(f"the model's frames ({frame_size} px) are not a multiple of its VAE factor {configs.vae_factor}")
+    size = config.guidance.render_size or configs.native_frame_shape or optim.render_size
+    frame_shape = (int(size), int(size)) if isinstance(size, int) else (int(size[0]), int(size[-1]))
+    frame_size = frame_shape[0]
+    if frame_shape[0] % configs.vae_factor or frame_shape[1] % configs.vae_factor:
+        raise ConfigError(f"the model's frames ({frame_shape[1]}x{frame_shape[0]} px) are not a multiple of its VAE factor {configs.vae_factor}")
+    from .pretrained.families import check_frame_count
+
+    try:
+        check_frame_count(configs.family, optim.num_frames, configs.unet.get("motion_max_seq_length") if configs.family == "animatediff" else None)
+    except InputError as exc:
+        raise ConfigError(str(exc)) from None
     if sketch is None:
         from .svg.reader import load_sketch
 
         sketch = load_sketch(config.sketch, canvas_size=config.canvas_size, max_segment_length=config.max_segment_length, fit=config.fit)
 
     num_frames = optim.num_frames
-    prior = _count_prior(configs, num_frames, frame_size, unet_dtype, weights_dtype)
+    prior = _count_prior(configs, num_frames, frame_shape, unet_dtype, weights_dtype)
     parts = _count_sketch(config, sketch)
     paper = optim.regularizer_schedule == "paper"
     by_mode = {
@@ -564,7 +654,8 @@ def estimate_run(
     base = weights["resident"] + motion_state
     # Frames are encoded independently, so the graph's memory is linear in the frames (24 frames =
     # 24 x one frame to 0.01 %): counted once for all frames, scaled for a chunk.
-    encoder = encoder_memory(configs.vae, num_frames, frame_size, weights_dtype)
+    encoder = encoder_memory(configs.vae, num_frames, frame_shape, weights_dtype)
+    chunkable = configs.family != "wan"  # Wan's causal VAE encodes the clip as a whole
     per_frame = -(-encoder.graph_peak // num_frames)
 
     def mode_memory(chunk: int | None) -> dict[str, Any]:
@@ -581,7 +672,7 @@ def estimate_run(
     fraction = float(getattr(config.guidance, "memory_fraction", 0.8))
 
     def plan(free: int | None) -> int | None:
-        if setting == "all":
+        if setting == "all" or not chunkable:
             return None
         if isinstance(setting, int):
             return setting
@@ -595,7 +686,7 @@ def estimate_run(
         "motion_state": motion_state,
         "vae_graph_per_frame": per_frame,
         "one_graph": mode_memory(None),
-        "chunked": mode_memory(shown_chunk),
+        "chunked": mode_memory(shown_chunk) if chunkable else None,  # None: the VAE cannot be re-encoded in chunks
     }
     memory["peak"] = memory[run_mode]["peak"]
 
@@ -643,6 +734,8 @@ def estimate_run(
         render_size=optim.render_size,
         frame_size=frame_size,
         latent_size=frame_size // configs.vae_factor,
+        family=configs.family,
+        frame_shape=list(frame_shape),
         tokens=configs.max_tokens,
         vae_setting=str(setting),
         vae_mode=run_mode,

@@ -19,7 +19,7 @@ import torch
 from .animation import Animation
 from .device import resolve_device, resolve_dtype
 from .errors import ConfigError, Interrupted
-from .optim import OptimResult, RunConfig, StepInfo, optimise
+from .optim import OptimResult, RunConfig, StepInfo, fit, optimise
 from .runs.folder import ANIMATION_NAME, CHECKPOINT_NAME, CONFIG_NAME, HISTORY_NAME, RunFolder
 from .optim.model_defaults import vocabulary_warning
 from .svg.reader import load_sketch
@@ -90,6 +90,7 @@ def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callabl
             negative_prompt=config.negative_prompt,
             config=config.guidance,
             local_files_only=True if config.offline else None,
+            family=config.prior_family,
         )
     line = estimate_line(config, sketch, device)
     if line:
@@ -102,7 +103,31 @@ def _load_prior(config: RunConfig, device: torch.device):
     from .pretrained import load_text_to_video
 
     return load_text_to_video(config.model, device, resolve_dtype(config.dtype, device), config.revision,
-                              local_files_only=True if config.offline else None)
+                              local_files_only=True if config.offline else None, family=config.prior_family)
+
+
+def resolve_prior_family(config: RunConfig) -> str:
+    """The run's prior family (``config.prior_family``, else detected from ``config.model``), after
+    checking that the family takes ``optim.num_frames`` (a one-line error naming the nearest valid
+    counts otherwise) -- all before any weight is read."""
+    from .pretrained.families import DENOISER_PART, check_frame_count
+    from .pretrained.text_to_video import choose_family
+
+    family = choose_family(config.model, config.prior_family)
+    max_frames = None
+    if family == "animatediff":
+        from .optim.model_defaults import model_folder
+
+        folder = model_folder(config.model)
+        unet_config = folder / DENOISER_PART[family] / "config.json" if folder is not None else None
+        if unet_config is not None and unet_config.is_file():
+            import json
+
+            max_frames = json.loads(unet_config.read_text()).get("motion_max_seq_length", 32)
+        else:
+            max_frames = 32
+    check_frame_count(family, config.optim.num_frames, max_frames)
+    return family
 
 
 def object_prompts(config: RunConfig, sketch) -> dict[str, str]:
@@ -196,12 +221,12 @@ def generated_clip(config: RunConfig, sketch, device: torch.device, log: Callabl
     if components is None:
         components = _load_prior(config, device)
     generator_model = VideoGenerator(components, config.prompt, config.negative_prompt, config.generation)
-    size = generator_model.frame_size or config.optim.render_size
+    height, width = generator_model.frame_shape or (config.optim.render_size,) * 2
     started = time.perf_counter()
-    clip = generator_model.sample(still_clip(sketch, config.optim.num_frames, size).to(device),
+    clip = generator_model.sample(still_clip(sketch, config.optim.num_frames, min(height, width)).to(device),
                                   torch.Generator().manual_seed(config.optim.seed))
-    log(f"generated a {clip.shape[0]}-frame clip at {size} px in {generator_model.unet_calls} guided UNet calls "
-        f"({time.perf_counter() - started:.1f} s); fitting the strokes to it")
+    log(f"generated a {clip.shape[0]}-frame clip at {width}x{height} px in {generator_model.unet_calls} guided "
+        f"denoiser calls ({time.perf_counter() - started:.1f} s); fitting the strokes to it")
     return clip
 
 
@@ -269,6 +294,14 @@ def animate(
     from .writers import check_outputs
 
     config.optim.validate()
+    import math
+
+    if not (isinstance(config.fps, (int, float)) and math.isfinite(config.fps) and config.fps > 0):
+        raise ConfigError(f"fps must be a finite number > 0, got {config.fps!r}")  # before anything is loaded
+    if config.prior_family is not None:
+        from .pretrained.families import check_family
+
+        check_family(config.prior_family)
     if outputs:
         check_outputs(list(outputs))  # a bad -o fails now, not after the whole run
     run_dir = Path(run_dir) if run_dir is not None else default_run_dir(config.sketch)
@@ -286,6 +319,8 @@ def animate(
         vocabulary = vocabulary_warning(config.model, prompt) if prompt else None
         if vocabulary:
             log(f"warning: {vocabulary}")
+    if not config.target:  # the family is recorded in config.json; a frame count it cannot take fails now
+        config.prior_family = resolve_prior_family(config)
     device = resolve_device(config.device)
     torch.manual_seed(config.optim.seed)
     network = dataclasses.replace(config.motion, seed=config.optim.seed)  # the run's one seed initialises the network
@@ -314,7 +349,7 @@ def animate(
     if on_ready is not None:
         on_ready(config.optim.steps)
     started = time.perf_counter()
-    result = optimise(
+    result = (optimise if config.optim.fitter == "joint" else fit)(  # fit: the track fitter
         sketch,
         model,
         guidance,
@@ -335,6 +370,9 @@ def animate(
     }
     if config.target:
         metadata["target"] = str(config.target)
+    prior = getattr(guidance, "model", None)  # an SDS guidance: the model id, revision, family and classes
+    if isinstance(prior, dict):
+        metadata["prior"] = {key: prior[key] for key in ("model", "revision", "family", "classes") if key in prior}
     animation = Animation(sketch, result.points, fps=config.fps, metadata=metadata)
     animation.save(folder.animation_path)
     folder.write_history(result.history)

@@ -3,12 +3,13 @@
 Like diffusers' ``get_dummy_components``, but written to disk with ``save_pretrained`` so that
 tests load them through :mod:`sketchmotion.pretrained`, the path a user's model takes::
 
-    python -m sketchmotion.testing tiny-model DIR    # ModelScope-style text-to-video (64 px frames)
+    python -m sketchmotion.testing tiny-model DIR [--family modelscope|animatediff|wan]   # text-to-video (64 px frames)
     python -m sketchmotion.testing tiny-clip DIR     # CLIP (224 px input, CLIP normalisation)
     python -m sketchmotion.testing tiny-xclip DIR    # X-CLIP (8 frames, ImageNet normalisation)
 
 The tokenizers are built in memory from a byte-level vocabulary (every byte, with and without
-CLIP's ``</w>`` end-of-word mark, no merges), so nothing is downloaded. Outputs are random: these
+CLIP's ``</w>`` end-of-word mark, no merges; for Wan's UMT5 a fast tokenizer of the same bytes),
+so nothing is downloaded. Outputs are random: these
 models test plumbing, shapes, gradients and determinism, never quality.
 """
 
@@ -156,6 +157,150 @@ def make_tiny_text_to_video(directory: str | Path, seed: int = 0) -> Path:
     return directory
 
 
+_DDIM_CONFIG = dict(
+    num_train_timesteps=1000, beta_start=0.00085, beta_end=0.012, beta_schedule="scaled_linear",
+    clip_sample=False, set_alpha_to_one=False, steps_offset=1, prediction_type="epsilon",
+)
+
+
+def _write_index(folder: Path, pipeline: str, parts: dict[str, tuple[str, str]]) -> None:
+    from diffusers import __version__ as diffusers_version
+
+    index = {"_class_name": pipeline, "_diffusers_version": diffusers_version, **{k: list(v) for k, v in sorted(parts.items())}}
+    (folder / "model_index.json").write_text(json.dumps(index, indent=2) + "\n")
+
+
+def make_tiny_animatediff(directory: str | Path, seed: int = 0) -> Path:
+    """Write a tiny AnimateDiff model (SD-1.5-style UNet2D + a motion adapter, ~0.2 M) to ``directory``.
+
+    Layout of ``AnimateDiffPipeline.save_pretrained``: ``model_index.json``, ``unet/`` (the combined
+    ``UNetMotionModel``), ``motion_adapter/``, ``vae/`` (4 blocks: frames / 8), ``text_encoder/``
+    (CLIP), ``tokenizer/``, ``scheduler/`` (DDIM, epsilon). Motion modules take up to 32 frames;
+    native frames :data:`TINY_FRAME_SIZE` px. The global torch RNG is left untouched.
+    """
+    from diffusers import AutoencoderKL, DDIMScheduler, MotionAdapter, UNet2DConditionModel, UNetMotionModel
+    from transformers import CLIPTextConfig, CLIPTextModel
+
+    from .pretrained import quiet_progress_bars
+
+    directory = Path(directory)
+    _check_target(directory, "model_index.json")
+    with torch.random.fork_rng(devices=[]), quiet_progress_bars(), atomic_dir(directory) as tmp:
+        torch.manual_seed(seed)
+        unet2d = UNet2DConditionModel(
+            sample_size=TINY_FRAME_SIZE // 8, in_channels=4, out_channels=4,
+            down_block_types=("CrossAttnDownBlock2D", "DownBlock2D"), up_block_types=("UpBlock2D", "CrossAttnUpBlock2D"),
+            block_out_channels=(8, 16), layers_per_block=1, norm_num_groups=4, cross_attention_dim=_TEXT_WIDTH,
+            attention_head_dim=4,
+        )
+        adapter = MotionAdapter(
+            block_out_channels=(8, 16), motion_layers_per_block=1, motion_num_attention_heads=2,
+            motion_norm_num_groups=4, motion_max_seq_length=32, use_motion_mid_block=False,
+        )
+        unet = UNetMotionModel.from_unet2d(unet2d, adapter)
+        vae = _tiny_vae()
+        text_encoder = CLIPTextModel(CLIPTextConfig(**_text_config()))
+        for name, model in (("unet", unet), ("motion_adapter", adapter), ("vae", vae), ("text_encoder", text_encoder)):
+            model.save_pretrained(tmp / name)
+        _save_tokenizer(tiny_tokenizer(), tmp / "tokenizer", vocab_files_only=True)
+        DDIMScheduler(**_DDIM_CONFIG).save_pretrained(tmp / "scheduler")
+        _write_index(tmp, "AnimateDiffPipeline", {
+            "scheduler": ("diffusers", "DDIMScheduler"), "text_encoder": ("transformers", "CLIPTextModel"),
+            "tokenizer": ("transformers", "CLIPTokenizer"), "unet": ("diffusers", "UNetMotionModel"),
+            "motion_adapter": ("diffusers", "MotionAdapter"), "vae": ("diffusers", "AutoencoderKL"),
+        })
+        _write_readme(tmp, "AnimateDiff text-to-video model", "tiny-model --family animatediff", seed)
+    return directory
+
+
+def tiny_t5_tokenizer() -> Any:
+    """A working fast tokenizer for the tiny UMT5 encoder (byte-level, 258 tokens, ``model_max_length``
+    512, pad 0 / eos 1 as T5's), built offline with the ``tokenizers`` library."""
+    from tokenizers import Tokenizer, decoders, models, pre_tokenizers
+    from transformers import PreTrainedTokenizerFast
+
+    vocab = {"<pad>": 0, "</s>": 1}
+    for symbol in byte_level_vocab():
+        if not symbol.startswith("<|") and not symbol.endswith("</w>"):
+            vocab[symbol] = len(vocab)
+    backend = Tokenizer(models.BPE(vocab=vocab, merges=[], unk_token=None))
+    backend.pre_tokenizer = pre_tokenizers.ByteLevel(add_prefix_space=False)
+    backend.decoder = decoders.ByteLevel()
+    return PreTrainedTokenizerFast(
+        tokenizer_object=backend, pad_token="<pad>", eos_token="</s>", model_max_length=512, padding_side="right"
+    )
+
+
+def make_tiny_wan(directory: str | Path, seed: int = 0) -> Path:
+    """Write a tiny Wan 2.1-style model (``WanTransformer3DModel`` ~30 k, causal 3-D VAE, UMT5) to ``directory``.
+
+    Layout of ``Wan-AI/Wan2.1-T2V-1.3B-Diffusers``: ``model_index.json`` (``WanPipeline``),
+    ``transformer/``, ``vae/`` (``AutoencoderKLWan``: 8x spatial, 4x temporal compression, 16
+    latent channels with per-channel ``latents_mean`` / ``latents_std``), ``text_encoder/``
+    (``UMT5EncoderModel``), ``tokenizer/`` (a fast tokenizer), ``scheduler/`` (UniPC with flow
+    sigmas, flow prediction, shift 3, as Wan ships). Frames: ``4k + 1``; native clip 9 frames of
+    32 px (recorded in ``sketchmotion.json``: the causal VAE's 3-D convolutions are the slowest
+    part of a CPU step, so the tiny one works on the smallest frames that still give 2 x 2 tokens).
+    """
+    from diffusers import AutoencoderKLWan, UniPCMultistepScheduler, WanTransformer3DModel
+    from transformers import UMT5Config, UMT5EncoderModel
+
+    from .pretrained import DEFAULTS_FILE, quiet_progress_bars
+
+    directory = Path(directory)
+    _check_target(directory, "model_index.json")
+    with torch.random.fork_rng(devices=[]), quiet_progress_bars(), atomic_dir(directory) as tmp:
+        torch.manual_seed(seed)
+        transformer = WanTransformer3DModel(
+            patch_size=(1, 2, 2), num_attention_heads=2, attention_head_dim=8, in_channels=16, out_channels=16,
+            text_dim=_TEXT_WIDTH, freq_dim=32, ffn_dim=32, num_layers=2, cross_attn_norm=True,
+            qk_norm="rms_norm_across_heads", rope_max_seq_len=32,
+        )
+        vae = AutoencoderKLWan(base_dim=4, z_dim=16, dim_mult=[1, 1, 1, 1], num_res_blocks=1,
+                               temperal_downsample=[False, True, True])
+        tokenizer = tiny_t5_tokenizer()
+        text_encoder = UMT5EncoderModel(UMT5Config(
+            vocab_size=len(tokenizer), d_model=_TEXT_WIDTH, d_kv=8, d_ff=64, num_layers=2, num_heads=4,
+            relative_attention_num_buckets=8, pad_token_id=0, eos_token_id=1, decoder_start_token_id=0,
+        ))
+        for name, model in (("transformer", transformer), ("vae", vae), ("text_encoder", text_encoder)):
+            model.save_pretrained(tmp / name)
+        tokenizer.save_pretrained(tmp / "tokenizer")
+        UniPCMultistepScheduler(
+            num_train_timesteps=1000, prediction_type="flow_prediction", use_flow_sigmas=True, flow_shift=3.0,
+        ).save_pretrained(tmp / "scheduler")
+        _write_index(tmp, "WanPipeline", {
+            "scheduler": ("diffusers", "UniPCMultistepScheduler"), "text_encoder": ("transformers", "UMT5EncoderModel"),
+            "tokenizer": ("transformers", "PreTrainedTokenizerFast"), "transformer": ("diffusers", "WanTransformer3DModel"),
+            "vae": ("diffusers", "AutoencoderKLWan"),
+        })
+        (tmp / DEFAULTS_FILE).write_text(json.dumps({"num_frames": 9, "size": TINY_FRAME_SIZE // 2}, indent=2) + "\n")
+        _write_readme(tmp, "Wan text-to-video model", "tiny-model --family wan", seed)
+    return directory
+
+
+def _tiny_vae() -> Any:
+    from diffusers import AutoencoderKL
+
+    return AutoencoderKL(
+        in_channels=3, out_channels=3, latent_channels=4, sample_size=TINY_FRAME_SIZE,
+        down_block_types=("DownEncoderBlock2D",) * 4, up_block_types=("UpDecoderBlock2D",) * 4,
+        block_out_channels=(8, 8, 8, 8), layers_per_block=1, norm_num_groups=4,
+    )
+
+
+TINY_FAMILIES = ("modelscope", "animatediff", "wan")
+"""Families :func:`make_tiny_model` writes (``tiny-model --family``)."""
+
+
+def make_tiny_model(directory: str | Path, seed: int = 0, family: str = "modelscope") -> Path:
+    """A tiny random text-to-video model of ``family`` in its real folder layout (see the makers)."""
+    makers = {"modelscope": make_tiny_text_to_video, "animatediff": make_tiny_animatediff, "wan": make_tiny_wan}
+    if family not in makers:
+        raise InputError(f"unknown family {family!r}; choose one of {', '.join(TINY_FAMILIES)}")
+    return makers[family](directory, seed=seed)
+
+
 def _vision_config(**extra: Any) -> dict[str, Any]:
     return dict(hidden_size=32, intermediate_size=64, num_hidden_layers=2, num_attention_heads=4,
                 image_size=224, patch_size=32, **extra)
@@ -226,7 +371,7 @@ def _image_processor(pil_name: str, fallback: str) -> Any:
 
 
 _FACTORIES = {
-    "tiny-model": (make_tiny_text_to_video, "a tiny ModelScope-style text-to-video model"),
+    "tiny-model": (make_tiny_model, "a tiny text-to-video model (--family modelscope|animatediff|wan)"),
     "tiny-clip": (make_tiny_clip, "a tiny CLIP model with its processor"),
     "tiny-xclip": (make_tiny_xclip, "a tiny X-CLIP model with its processor"),
 }
@@ -265,6 +410,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         command = commands.add_parser(name, help=f"write {help_text} to DIR", description=f"Write {help_text} to DIR.")
         command.add_argument("directory", metavar="DIR", type=Path, help="output folder (created or replaced)")
         command.add_argument("--seed", type=int, default=0, help="seed of the random weights (default 0)")
+        if name == "tiny-model":
+            command.add_argument("--family", choices=TINY_FAMILIES, default="modelscope",
+                                 help="prior family and folder layout (default modelscope)")
     train = commands.add_parser(
         "train-toy-prior", help="train the toy text-to-video prior into DIR",
         description="Train the toy text-to-video prior (the one shipped in sketchmotion/toy_prior/model) into DIR.",
@@ -281,7 +429,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "train-toy-prior":
             path = _train_toy_prior(args)
         else:
-            path = _FACTORIES[args.command][0](args.directory, seed=args.seed)
+            extra = {"family": args.family} if args.command == "tiny-model" else {}
+            path = _FACTORIES[args.command][0](args.directory, seed=args.seed, **extra)
     except InputError as exc:
         sys.stderr.write(f"error: {exc}\n")
         return 2

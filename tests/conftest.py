@@ -13,7 +13,10 @@ EXAMPLES = ROOT / "examples"
 SHARED = Path(os.environ.get("SKETCHMOTION_SHARED", ROOT.parent / "shared"))
 CORPUS = SHARED / "sketches" / "livesketch"
 
-torch.set_num_threads(2)
+# Rich tables as wide as a terminal's: a worker's longer tmp paths must not be cut by an 80-column default
+os.environ["COLUMNS"] = "200"
+# one thread per pytest-xdist worker (`make test` runs two on the two cores), two when run alone
+torch.set_num_threads(1 if os.environ.get("PYTEST_XDIST_WORKER") else 2)
 
 
 def corpus_files() -> list[Path]:

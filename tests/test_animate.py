@@ -61,6 +61,7 @@ def test_animate_end_to_end_through_cli(tiny_model, tmp_path):
         assert {"sds", "length", "area", "arap"} <= row.keys()
     config = json.loads((run_dir / "config.json").read_text())
     assert config["optim"]["steps"] == 3 and config["preset"] == "paper"
+    assert config["prior_family"] == "modelscope"  # detected from the folder and recorded
     for picture in ("losses.png", "motion.png", "filmstrip.png"):
         assert (run_dir / picture).stat().st_size > 0
     # inspect of a run folder summarises it and rewrites the pictures on request

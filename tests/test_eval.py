@@ -291,8 +291,9 @@ def test_ablate_end_to_end_and_resumable(tmp_path, models, monkeypatch):
     assert "livesketch" in first.stdout and "paper" in first.stdout and "4 animated" in first.stdout
     assert len(loads) == 1  # one model load for the 4 runs (2 prompts: the text encoder is kept)
     rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
-    assert [(row["method"], row["name"], row["status"]) for row in rows] == [
-        ("livesketch", "arc", "animated"), ("livesketch", "wave", "animated"), ("paper", "arc", "animated"), ("paper", "wave", "animated")
+    assert [(row["method"], row["name"], row["status"], row["mode"]) for row in rows] == [
+        ("livesketch", "arc", "done", "animated"), ("livesketch", "wave", "done", "animated"),
+        ("paper", "arc", "done", "animated"), ("paper", "wave", "done", "animated"),
     ]
     for row in rows:
         assert -1 <= row["sketch_to_video_consistency"] <= 1 and set(row["motion"]) == MOTION_KEYS

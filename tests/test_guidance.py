@@ -291,7 +291,7 @@ def test_probe_counts_any_http_answer_as_reachable(monkeypatch):
 
 
 def test_offline_failure_imports_no_model_library(tmp_path):
-    """In a fresh interpreter (hub libraries not imported yet) the failure is immediate and light."""
+    """In a fresh interpreter (hub libraries not imported yet) the failure comes before any model library loads."""
     code = (
         "import sys, time; t = time.perf_counter()\n"
         "from sketchmotion.pretrained import load_text_to_video\n"
@@ -304,8 +304,7 @@ def test_offline_failure_imports_no_model_library(tmp_path):
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HOME": str(tmp_path)}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60).stdout
     assert "ERR" in out and "not in the Hugging Face cache" in out
-    assert "LOADED []" in out
-    assert float(out.split("SECONDS")[1].split()[0]) < 2.0
+    assert "LOADED []" in out  # (no wall-time bound here: timings belong to bench/, not to unit tests)
 
 
 def _fake_cache(cache: Path, repo_id: str, source: Path) -> Path:

@@ -72,14 +72,14 @@ def test_bad_object_options_fail_in_one_line(tmp_path, options, message):
 
 
 def test_text_encoder_runs_once_per_distinct_prompt(monkeypatch):
-    from sketchmotion.guidance import sds
+    from sketchmotion.guidance import prior
     from sketchmotion.optim import GuidedView, RunConfig
     from sketchmotion.pipeline import build_guidance
     from sketchmotion.svg.reader import load_sketch
 
     calls = []
-    original = sds.encode_prompts
-    monkeypatch.setattr(sds, "encode_prompts", lambda *args, **kwargs: calls.append(args[2]) or original(*args, **kwargs))
+    original = prior.encode_prompts  # the prior's text path calls it
+    monkeypatch.setattr(prior, "encode_prompts", lambda *args, **kwargs: calls.append(args[2]) or original(*args, **kwargs))
     config = RunConfig().with_overrides({
         "sketch": str(SCENE), "prompt": "moving left", "model": "toy", "device": "cpu",
         "object_prompts": {"kite": "moving left", "ball": "moving right"},

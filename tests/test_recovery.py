@@ -19,7 +19,7 @@ from sketchmotion.evaluation.recovery import known_motion, rms_error, synthetic_
 from sketchmotion.guidance.target import TargetVideoGuidance, load_target_frames
 from sketchmotion.losses import ARAPLoss, LengthAreaLoss, LossConfig
 from sketchmotion.motion import build_motion_model
-from sketchmotion.optim import OptimConfig, RunConfig, apply_target_defaults, optimise
+from sketchmotion.optim import OptimConfig, RunConfig, apply_target_defaults, fit, optimise
 from sketchmotion.render import coverage_to_rgb, rasterize
 from sketchmotion.svg.sketch import Sketch
 from sketchmotion.svg.writer import sketch_to_svg
@@ -84,16 +84,40 @@ def test_recovers_rigid_motion_of_a_real_sketch(motion, network):
     assert rms_error(recovered, target) < 1.0
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(reason="known limit, README 'Not recovered': the bowl's 72-px side swinging 28 px through the glass", strict=True)
+def track_recover(sketch, target, steps=100):
+    """The track fitter (``--fitter track``) with LA + ARAP, as the ``--target`` path runs it."""
+    config = OptimConfig(steps=steps, num_frames=FRAMES, render_size=SIZE, fitter="track")
+    regularizers = [LengthAreaLoss(sketch, LossConfig()), ARAPLoss(sketch, LossConfig())]
+    return fit(sketch, None, TargetVideoGuidance(render(target, sketch)), regularizers, config).points
+
+
 def test_wave_of_a_long_stroke_through_a_real_sketch():
+    """The wine glass's first stroke (the bowl's 72-px left side) waving ±25° about its first point,
+    through the rest of the glass: the joint fit ends at 7.5–8 px of a 256-px canvas (README, "Motion
+    recovery"); the track fitter follows it to within 1.5 px (0.08 measured), LA + ARAP included."""
     from conftest import EXAMPLES
 
     from sketchmotion import load_sketch
 
     sketch = load_sketch(EXAMPLES / "wine_glass.svg", canvas_size=SIZE)
     target = known_motion(sketch, "wave", FRAMES)
-    assert rms_error(recover(sketch, target, "field", True, steps=300), target) < 1.5
+    to_256 = 256 / SIZE
+    assert rms_error(sketch.points[None].expand_as(target), target) * to_256 > 7.0
+    assert rms_error(track_recover(sketch, target), target) * to_256 < 1.5
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("name", "stroke_idx"), [("dolphin", 9), ("surfer", 9), ("lizard", 2)])  # each drawing's longest stroke
+def test_wave_of_the_longest_stroke_of_drawings_not_tuned_on(name, stroke_idx):
+    """Drawings the track fitter was not tuned on; the dolphin's wave leaves the frame (the target
+    shows only part of the stroke)."""
+    from conftest import EXAMPLES
+
+    from sketchmotion import load_sketch
+
+    sketch = load_sketch(EXAMPLES / f"{name}.svg", canvas_size=SIZE)
+    target = known_motion(sketch, "wave", FRAMES, stroke_idx=stroke_idx)
+    assert rms_error(track_recover(sketch, target), target) * 256 / SIZE < 1.5
 
 
 def test_target_loss_is_zero_at_the_target_and_reaches_far():

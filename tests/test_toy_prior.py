@@ -91,10 +91,10 @@ def test_spinning_clockwise_turns_clockwise_on_screen(runs):
 
 def test_swapped_guidance_halves_move_the_wrong_way(tmp_path, monkeypatch, runs):
     """The oracle can fail: swap ε_u and ε_c (a test hook on the guidance function) and "moving right" must not go right."""
-    import sketchmotion.guidance.sds as sds
+    import sketchmotion.guidance.prior as prior
 
-    original = sds.classifier_free_guidance
-    monkeypatch.setattr(sds, "classifier_free_guidance", lambda uncond, cond, scale: original(cond, uncond, scale))
+    original = prior.classifier_free_guidance  # the prior's SDS direction calls it
+    monkeypatch.setattr(prior, "classifier_free_guidance", lambda uncond, cond, scale: original(cond, uncond, scale))
     swapped = _motion(_animate(tmp_path, "moving right", "swapped")[0])
     assert swapped["dx"] < 0.25 * _motion(runs["moving right"][0])["dx"], swapped
 

@@ -29,7 +29,7 @@ def test_video_method_moves_the_horse_the_prompted_way_and_resumes_without_sampl
     done = runner.invoke(app, ["animate", str(HORSE), "moving left", "--model", "toy", "--method", "video", "--seed", "0",
                                "--steps", "60", "--device", "cpu", "--run-dir", str(run_dir), "-o", str(gif)])
     assert done.exit_code == 0, done.output
-    assert "guided UNet calls" in done.output
+    assert "guided denoiser calls" in done.output
     for name in ("generated.npz", "generated.mp4", "generated.png", "animation.npz", "filmstrip.png"):
         assert (run_dir / name).stat().st_size > 0, name
     assert gif.stat().st_size > 0

@@ -180,13 +180,19 @@ def _config_dict(vae: Any) -> dict[str, Any]:
 @lru_cache(maxsize=8)
 def _meta_vae(config_json: str, dtype: torch.dtype) -> Any:
     try:
-        from diffusers import AutoencoderKL
+        from diffusers import AutoencoderKL, AutoencoderKLWan
     except ImportError as exc:
         raise MissingDependencyError("diffusers is not installed; reinstall sketchmotion (pip install -e .)") from exc
+    config = json.loads(config_json)
     with torch.device("meta"):
-        vae = AutoencoderKL.from_config(json.loads(config_json))
+        vae = (AutoencoderKLWan if _is_video_vae(config) else AutoencoderKL).from_config(config)
     # nn.Module.to, not ModelMixin.to: the twin has no modules to keep in float32 and no weights to cast
     return torch.nn.Module.to(vae, dtype).eval().requires_grad_(False)
+
+
+def _is_video_vae(config: dict) -> bool:
+    """Whether a VAE config is Wan's causal video VAE (the clip at once) rather than a per-frame ``AutoencoderKL``."""
+    return config.get("_class_name") == "AutoencoderKLWan" or ("z_dim" in config and "latent_channels" not in config)
 
 
 def _dtype(dtype: torch.dtype | str) -> torch.dtype:
@@ -215,22 +221,28 @@ def _encode(vae: Any, pixels: torch.Tensor) -> torch.Tensor:
     return dist.mean.float() + dist.std.float() * torch.empty_like(dist.mean, dtype=torch.float32)
 
 
-def encoder_memory(vae: Any, num_frames: int, size: int, dtype: torch.dtype | str) -> EncoderMemory:
-    """:class:`EncoderMemory` of the VAE encoder on ``num_frames`` frames of ``size`` x ``size`` px in ``dtype``.
+def encoder_memory(vae: Any, num_frames: int, size: int | tuple[int, int], dtype: torch.dtype | str) -> EncoderMemory:
+    """:class:`EncoderMemory` of the VAE encoder on ``num_frames`` frames of ``size`` x ``size`` px
+    (or ``size = (height, width)``) in ``dtype``; Wan's causal VAE takes them as one clip.
 
     ``vae``: a loaded ``AutoencoderKL`` or its config (tiny and real alike); only its config is
     used, through a meta twin, so this takes well under a second and allocates nothing.
     """
-    if num_frames < 1 or size < 1:
+    shape = (int(size), int(size)) if isinstance(size, (int, float)) else (int(size[0]), int(size[-1]))
+    if num_frames < 1 or min(shape) < 1:
         raise ConfigError(f"need num_frames >= 1 and size >= 1, got {num_frames}, {size}")
-    return _encoder_memory(_config_json(vae), int(num_frames), int(size), _dtype(dtype))
+    return _encoder_memory(_config_json(vae), int(num_frames), shape, _dtype(dtype))
 
 
 @lru_cache(maxsize=32)
-def _encoder_memory(config_json: str, num_frames: int, size: int, torch_dtype: torch.dtype) -> EncoderMemory:
+def _encoder_memory(config_json: str, num_frames: int, size: tuple[int, int], torch_dtype: torch.dtype) -> EncoderMemory:
     """Cached: a pure function of the config and the shapes (the guidance re-plans, ablate re-estimates)."""
     twin = _meta_vae(config_json, torch_dtype)
-    shape = (int(num_frames), int(twin.config.in_channels), int(size), int(size))
+    channels = int(getattr(twin.config, "in_channels", 3))
+    if _is_video_vae(json.loads(config_json)):
+        shape = (1, channels, int(num_frames), int(size[0]), int(size[1]))
+    else:
+        shape = (int(num_frames), channels, int(size[0]), int(size[1]))
 
     pixels = torch.empty(shape, device="meta", dtype=torch_dtype, requires_grad=True)
     with track_memory() as graph:

@@ -115,17 +115,20 @@ class ManifestEntry:
     method: str | None
     line: int
     name: str | None = None
+    seed: int | None = None
+    """``batch`` / ``ablate``: this line's seed (None: the command's ``--seed``)."""
 
 
 def read_manifest(path: str | os.PathLike, *, require: Sequence[str] = ("result",)) -> list[ManifestEntry]:
     """Read a manifest: JSON Lines (any suffix but ``.json``) of ``{"result", "sketch", "prompt",
-    "method", "name"}`` (every key optional unless in ``require``), or a ``.json`` file holding one
-    object ``{sketch path: prompt}`` like ``examples/prompts.json``.
+    "method", "name", "seed"}`` (every key optional unless in ``require``), or a ``.json`` file holding
+    one object ``{sketch path: prompt}`` like ``examples/prompts.json``.
 
     Blank lines and lines starting with ``#`` are ignored. Relative paths are relative to the
-    manifest's folder. ``name`` (optional) names the run folder ``ablate`` writes (default: the
-    sketch's file stem). Files named by ``result`` and ``sketch`` must exist. Raises
-    :class:`InputError` naming the line.
+    manifest's folder. ``name`` (optional) names the run folder ``batch`` / ``ablate`` write
+    (default: the sketch's file stem); ``seed`` (optional, an integer >= 0) is the seed of that
+    line's runs. Files named by ``result`` and ``sketch`` must exist. Raises :class:`InputError`
+    naming the line.
     """
     path = Path(path)
     if not path.is_file():
@@ -162,6 +165,9 @@ def read_manifest(path: str | os.PathLike, *, require: Sequence[str] = ("result"
         for key in ("result", "sketch", "prompt", "method", "name"):
             if record.get(key) is not None and not isinstance(record[key], str):
                 raise InputError(f"{path}:{number}: {key} must be a string")
+        seed = record.get("seed")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+            raise InputError(f"{path}:{number}: seed must be an integer >= 0")
         resolved: dict[str, Path | None] = {}
         for key in ("result", "sketch"):
             value = record.get(key)
@@ -174,7 +180,7 @@ def read_manifest(path: str | os.PathLike, *, require: Sequence[str] = ("result"
             else:
                 resolved[key] = None
         entries.append(ManifestEntry(resolved["result"], resolved["sketch"], record.get("prompt") or None,
-                                     record.get("method") or None, number, record.get("name") or None))
+                                     record.get("method") or None, number, record.get("name") or None, seed))
     if not entries:
         raise InputError(f"manifest {path} lists nothing")
     return entries

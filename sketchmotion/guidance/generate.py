@@ -4,7 +4,9 @@ SDEdit (Meng et al. 2022) on video latents: the still clip (the sketch's rest po
 ``(F, 3, S, S)`` in [0, 1] over white) is encoded by the VAE (posterior mean), noised to
 ``strength`` of the scheduler's schedule, then denoised with classifier-free guidance in
 ``steps`` steps of a diffusers scheduler (DDIM or DPM-Solver++, built from the model's own
-scheduler config) and decoded. Cost: ``strength × steps`` guided UNet calls and one encode and
+scheduler config; a flow-matching prior uses the flow Euler sampler or UniPC with flow sigmas)
+and decoded. Every family goes through its :class:`~.prior.VideoPrior` (encode, denoiser call,
+decode); a non-square model gets the sketch letter-boxed and the clip comes back as its centre square. Cost: ``strength × steps`` guided UNet calls and one encode and
 decode, no VAE backward; the optimiser then fits the strokes to the clip with target-video
 guidance (``animate --method video``).
 
@@ -19,10 +21,13 @@ import torch
 
 from ..errors import ConfigError, InputError
 from ..pretrained import TextToVideoComponents
-from .sds import classifier_free_guidance, encode_prompts, frames_to_video_latents, native_frame_size, video_latents_to_frames
+from .prior import classifier_free_guidance, letterbox, unletterbox, video_prior
+from .sds import resize_frames
 
 SAMPLERS = ("ddim", "dpm")
-"""Values of :attr:`GenerationConfig.sampler`: diffusers' ``DDIMScheduler`` or ``DPMSolverMultistepScheduler``."""
+"""Values of :attr:`GenerationConfig.sampler`: diffusers' ``DDIMScheduler`` or ``DPMSolverMultistepScheduler``
+(flow-matching priors: ``FlowMatchEulerDiscreteScheduler`` (the deterministic first-order sampler, as
+DDIM is for DDPM) or ``UniPCMultistepScheduler`` with flow sigmas, Wan's own)."""
 
 
 @dataclass
@@ -56,10 +61,11 @@ class GenerationConfig:
 
 
 class VideoGenerator:
-    """Samples a clip from already-loaded text-to-video components (see module docstring).
+    """Samples a clip from already-loaded text-to-video components of any family (module docstring).
 
-    ``generator.sample(still (F, 3, S, S) in [0, 1], torch.Generator) -> (F, 3, S, S)`` float32 in
-    [0, 1] on the CPU, ``S`` = the model's frame size (:attr:`frame_size`).
+    ``generator.sample(still (F, 3, S, S) in [0, 1], torch.Generator) -> (F, 3, m, m)`` float32 in
+    [0, 1] on the CPU; ``m`` = the model's frame side (the shorter one of a non-square model,
+    :attr:`frame_shape`).
     """
 
     def __init__(
@@ -69,31 +75,47 @@ class VideoGenerator:
             raise ConfigError("the text encoder of these components was already released; load them again")
         self.config = config if config is not None else GenerationConfig()
         self.config.validate()
+        self.prior = video_prior(components)
         self.unet, self.vae = components.unet, components.vae
-        self.device = next(self.unet.parameters()).device
-        self.dtype = next(self.unet.parameters()).dtype
+        self.device, self.dtype = self.prior.device, self.prior.dtype
         self.scheduler = self._scheduler(components.scheduler)
-        self.frame_size = native_frame_size(self.unet, self.vae)
+        self.frame_shape = self.prior.native_size
+        """``(height, width)`` px of the sampled frames (None = the still clip's own)."""
+        self.frame_size = None if self.frame_shape is None else min(self.frame_shape)
         self.prompt = prompt
         # [unconditional, conditional], as in SDS
-        self.text_embeddings = encode_prompts(
-            components.text_encoder, components.tokenizer, [negative_prompt, prompt], self.device, self.dtype
-        )
+        self.text_embeddings = self.prior.encode_prompts(components.text_encoder, components.tokenizer, [negative_prompt, prompt])
 
     def _scheduler(self, scheduler):
-        from diffusers import DDIMScheduler, DPMSolverMultistepScheduler
+        import diffusers
 
-        kind = DDIMScheduler if self.config.sampler == "ddim" else DPMSolverMultistepScheduler
+        if self.prior.flow:
+            if self.config.sampler == "ddim":
+                shift = float(getattr(scheduler.config, "flow_shift", None) or getattr(scheduler.config, "shift", 1.0) or 1.0)
+                return diffusers.FlowMatchEulerDiscreteScheduler(num_train_timesteps=self.prior.num_train_timesteps, shift=shift)
+            if type(scheduler).__name__ == "UniPCMultistepScheduler":
+                return diffusers.UniPCMultistepScheduler.from_config(scheduler.config)
+            return diffusers.UniPCMultistepScheduler(
+                num_train_timesteps=self.prior.num_train_timesteps, prediction_type="flow_prediction", use_flow_sigmas=True,
+                flow_shift=float(getattr(scheduler.config, "shift", 1.0) or 1.0),
+            )
+        kind = diffusers.DDIMScheduler if self.config.sampler == "ddim" else diffusers.DPMSolverMultistepScheduler
         return kind.from_config(scheduler.config)
 
     @property
     def unet_calls(self) -> int:
-        """Guided UNet calls (batch 2) of one :meth:`sample`."""
+        """Guided denoiser calls (batch 2) of one :meth:`sample`."""
         return max(1, round(self.config.strength * self.config.steps))
+
+    def _noised(self, latents: torch.Tensor, noise: torch.Tensor, timestep: torch.Tensor) -> torch.Tensor:
+        scheduler = self.scheduler
+        if hasattr(scheduler, "scale_noise"):  # flow Euler: z_σ = (1 - σ) z + σ ε
+            return scheduler.scale_noise(latents, timestep, noise)
+        return scheduler.add_noise(latents, noise, timestep)
 
     @torch.no_grad()
     def sample(self, still: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-        """One clip ``(F, 3, S, S)`` float32 in [0, 1] (CPU) from the still clip ``still (F, 3, S, S)`` in [0, 1].
+        """One clip ``(F, 3, m, m)`` float32 in [0, 1] (CPU) from the still clip ``still (F, 3, S, S)`` in [0, 1].
 
         Every random draw (the noise of the start latents and any sampler noise) comes from
         ``generator`` (CPU), so a seed gives the same clip.
@@ -101,25 +123,26 @@ class VideoGenerator:
         if still.dim() != 4 or still.shape[1] != 3:
             raise InputError(f"the still clip must be (F, 3, S, S), got {tuple(still.shape)}")
         cfg = self.config
-        vae = self.vae
-        scaling = float(vae.config.scaling_factor)
-        shift = float(getattr(vae.config, "shift_factor", None) or 0.0)
-        pixels = (still.to(self.device, torch.float32) * 2.0 - 1.0).to(vae.dtype)
-        latents = (vae.encode(pixels).latent_dist.mean.float() - shift) * scaling  # (F, C, h, w)
-        video = frames_to_video_latents(latents)  # (1, C, F, h, w)
+        prior = self.prior
+        prior.check_frames(still.shape[0])
+        height, width = self.frame_shape or tuple(still.shape[-2:])
+        prior.check_size(height, width)
+        pixels = resize_frames(letterbox(still.to(self.device, torch.float32), height, width),
+                               height if height == width else (height, width))
+        video = prior.to_video(prior.encode(pixels, None))  # (1, C, f, h, w), the posterior mean
 
         scheduler = self.scheduler
         scheduler.set_timesteps(cfg.steps, device=self.device)
         calls = self.unet_calls
         timesteps = scheduler.timesteps[len(scheduler.timesteps) - calls:]
         noise = torch.randn(video.shape, generator=generator, dtype=torch.float32).to(self.device)
-        x = scheduler.add_noise(video, noise, timesteps[:1])
+        if hasattr(scheduler, "set_begin_index"):
+            scheduler.set_begin_index(len(scheduler.timesteps) - calls)
+        x = self._noised(video, noise, timesteps[:1])
         for t in timesteps:
-            model_in = torch.cat([x, x]).to(self.dtype)
-            out = self.unet(model_in, t, encoder_hidden_states=self.text_embeddings).sample.float()
-            eps_uncond, eps_cond = out.chunk(2)
-            guided = classifier_free_guidance(eps_uncond, eps_cond, cfg.guidance_scale)
+            out = prior.call_denoiser(torch.cat([x, x]), t.reshape(1), self.text_embeddings).float()
+            uncond, cond = out.chunk(2)
+            guided = classifier_free_guidance(uncond, cond, cfg.guidance_scale)
             x = scheduler.step(guided, t, x, generator=generator).prev_sample
-        frames = video_latents_to_frames(x) / scaling + shift
-        decoded = vae.decode(frames.to(vae.dtype)).sample.float()
-        return ((decoded + 1.0) / 2.0).clamp(0.0, 1.0).cpu()
+        frames = prior.decode(x)  # (F, 3, H, W)
+        return unletterbox(frames).cpu()

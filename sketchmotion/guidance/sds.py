@@ -44,12 +44,25 @@ import torch.nn.functional as F
 from ..errors import ConfigError, InputError
 from ..pretrained import DEFAULT_TEXT_TO_VIDEO, TextToVideoComponents, load_text_to_video
 from .base import GuidanceResult
+from .prior import (  # the model's math lives with the prior; re-exported here for SDS's callers
+    PREDICTION_TYPES,
+    WEIGHTINGS,
+    VideoPrior,
+    add_noise,
+    classifier_free_guidance,
+    encode_prompts,
+    epsilon_from_prediction,
+    frames_to_video_latents,
+    letterbox,
+    letterbox_padding,
+    native_frame_size,
+    sds_gradient,
+    sds_weight,
+    vae_scale_factor,
+    video_latents_to_frames,
+    video_prior,
+)
 
-WEIGHTINGS = ("1-alpha_bar", "sqrt(1-alpha_bar)", "uniform")
-"""``w(t)`` choices: ``1-alpha_bar`` = σ_t² (DreamFusion, LiveSketch); ``sqrt(1-alpha_bar)`` = σ_t
-(weaker damping of low-noise steps); ``uniform`` = 1."""
-
-PREDICTION_TYPES = ("epsilon", "v_prediction", "sample")
 VAE_CHUNK_MODES = ("auto", "all")
 """The named values of :attr:`GuidanceConfig.vae_chunk` (besides a chunk size)."""
 AUTOCASTS = ("auto", "bfloat16", "float16", "off")
@@ -79,9 +92,10 @@ class GuidanceConfig:
     """Area fraction range of the random crop."""
     crop_ratio: tuple[float, float] = (1.0, 1.0)
     """Aspect ratio range (width / height) of the random crop; LiveSketch crops squares."""
-    render_size: int | None = None
-    """Side (px) of the frames given to the VAE; None = the model's native size (UNet
-    ``sample_size`` x VAE factor: 256 for ModelScope)."""
+    render_size: int | tuple[int, int] | None = None
+    """Frames given to the VAE: a side (px), ``(height, width)``, or None = the model's native size
+    (ModelScope: UNet ``sample_size`` x VAE factor = 256; ZeroScope 576w: 320 x 576; Wan 2.1: 480 x 832).
+    A non-square size letter-boxes the square sketch on white (:func:`~.prior.letterbox`)."""
     vae_chunk: int | str = "auto"
     """How the VAE encoder's graph for the backward pass is held (memory vs. FLOPs):
 
@@ -118,6 +132,8 @@ class GuidanceConfig:
     def __post_init__(self) -> None:
         self.crop_scale = tuple(float(v) for v in self.crop_scale)  # type: ignore[assignment]
         self.crop_ratio = tuple(float(v) for v in self.crop_ratio)  # type: ignore[assignment]
+        if isinstance(self.render_size, (list, tuple)):
+            self.render_size = tuple(int(v) for v in self.render_size)  # type: ignore[assignment]
         self.validate()
 
     def validate(self, num_train_timesteps: int | None = None) -> None:
@@ -132,7 +148,9 @@ class GuidanceConfig:
             (len(self.crop_scale) == 2 and 0 < self.crop_scale[0] <= self.crop_scale[1] <= 1,
              "crop_scale must be (low, high) with 0 < low <= high <= 1"),
             (len(self.crop_ratio) == 2 and 0 < self.crop_ratio[0] <= self.crop_ratio[1], "crop_ratio must be (low, high) > 0"),
-            (self.render_size is None or self.render_size >= 8, "render_size must be >= 8 (or None)"),
+            (self.render_size is None or (isinstance(self.render_size, int) and self.render_size >= 8)
+             or (isinstance(self.render_size, tuple) and len(self.render_size) == 2 and min(self.render_size) >= 8),
+             "render_size must be >= 8, (height, width) of sides >= 8, or None"),
             (self.vae_chunk in VAE_CHUNK_MODES or (isinstance(self.vae_chunk, int) and not isinstance(self.vae_chunk, bool)
                                                    and self.vae_chunk >= 1), "vae_chunk must be 'auto', 'all' or an int >= 1"),
             (0 < self.memory_fraction <= 1, "memory_fraction must be in (0, 1]"),
@@ -150,62 +168,12 @@ class GuidanceConfig:
 # Pure functions
 
 
-def sds_weight(alpha_bar: torch.Tensor, weighting: str = "1-alpha_bar") -> torch.Tensor:
-    """``w(t)`` from ``alpha_bar = ᾱ_t`` (any shape, float); see :data:`WEIGHTINGS`."""
-    if weighting == "1-alpha_bar":
-        return 1.0 - alpha_bar
-    if weighting == "sqrt(1-alpha_bar)":
-        return (1.0 - alpha_bar).sqrt()
-    if weighting == "uniform":
-        return torch.ones_like(alpha_bar)
-    raise ConfigError(f"guidance: weighting must be one of {', '.join(WEIGHTINGS)}")
-
-
-def add_noise(latents: torch.Tensor, noise: torch.Tensor, alpha_bar: torch.Tensor) -> torch.Tensor:
-    """``z_t = sqrt(ᾱ) z + sqrt(1 - ᾱ) ε`` (DDPM forward process); ``alpha_bar`` broadcasts."""
-    return alpha_bar.sqrt() * latents + (1.0 - alpha_bar).sqrt() * noise
-
-
-def epsilon_from_prediction(
-    prediction: torch.Tensor, noisy: torch.Tensor, alpha_bar: torch.Tensor, prediction_type: str = "epsilon"
-) -> torch.Tensor:
-    """The noise estimate ``ε̂`` from a model output of ``prediction_type`` (see :data:`PREDICTION_TYPES`)."""
-    if prediction_type == "epsilon":
-        return prediction
-    if prediction_type == "v_prediction":  # v = sqrt(ᾱ) ε - sqrt(1-ᾱ) z  =>  ε = sqrt(ᾱ) v + sqrt(1-ᾱ) z_t
-        return alpha_bar.sqrt() * prediction + (1.0 - alpha_bar).sqrt() * noisy
-    if prediction_type == "sample":
-        return (noisy - alpha_bar.sqrt() * prediction) / (1.0 - alpha_bar).sqrt()
-    raise ConfigError(f"unsupported scheduler prediction_type {prediction_type!r}")
-
-
-def classifier_free_guidance(eps_uncond: torch.Tensor, eps_cond: torch.Tensor, scale: float) -> torch.Tensor:
-    """``ε̂ = ε_u + s (ε_c - ε_u)``."""
-    return eps_uncond + scale * (eps_cond - eps_uncond)
-
-
-def sds_gradient(eps_hat: torch.Tensor, noise: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
-    """``w(t) (ε̂ - ε)`` in float32, non-finite entries set to 0 (LiveSketch does the same)."""
-    grad = weight.float() * (eps_hat.float() - noise.float())
-    return torch.nan_to_num(grad, nan=0.0, posinf=0.0, neginf=0.0)
-
-
 def latent_surrogate(latents: torch.Tensor, gradient: torch.Tensor) -> torch.Tensor:
     """Scalar ``Σ latents * gradient`` whose gradient w.r.t. ``latents`` is exactly ``gradient``.
 
     Any tensor works in place of ``latents``: :meth:`SDSGuidance.guide` passes the augmented frames
     with the SDS gradient pulled back to them."""
     return (latents * gradient.detach()).sum()
-
-
-def frames_to_video_latents(latents: torch.Tensor) -> torch.Tensor:
-    """``(F, C, h, w)`` per-frame latents -> ``(1, C, F, h, w)`` as ``UNet3DConditionModel`` takes them."""
-    return latents.permute(1, 0, 2, 3).unsqueeze(0)
-
-
-def video_latents_to_frames(latents: torch.Tensor) -> torch.Tensor:
-    """``(1, C, F, h, w)`` -> ``(F, C, h, w)`` (inverse of :func:`frames_to_video_latents`)."""
-    return latents.squeeze(0).permute(1, 0, 2, 3)
 
 
 def _rand(shape: tuple[int, ...], generator: torch.Generator | None) -> torch.Tensor:
@@ -226,7 +194,7 @@ def _translation(dx: float, dy: float) -> torch.Tensor:
 def sample_augmentation(
     height: int,
     width: int,
-    size: int,
+    size: int | tuple[int, int],
     *,
     perspective: float = 0.5,
     crop_scale: tuple[float, float] = (0.4, 1.0),
@@ -236,6 +204,8 @@ def sample_augmentation(
     """Draw one random perspective distortion followed by a resized crop, as a ``(3, 3)`` homography.
 
     The matrix maps input pixels of a ``height x width`` frame to pixels of the ``size x size``
+    (or ``size = (out_height, out_width)``; the crop's aspect ratio is then ``crop_ratio`` times
+    ``out_width / out_height``, so nothing is stretched)
     output in kornia's convention (pixel centres at integers), for
     :func:`kornia.geometry.transform.warp_perspective`. Perspective: each corner moves inward by
     ``U[0, perspective * side / 2)`` along x and y. Crop: area fraction ``U[crop_scale]``, log
@@ -253,13 +223,14 @@ def sample_augmentation(
     persp = get_perspective_transform(corners[None], moved[None])[0].double()
 
     area = (crop_scale[0] + (crop_scale[1] - crop_scale[0]) * draws[8]) * width * height
+    out_h, out_w = (size, size) if isinstance(size, int) else (int(size[0]), int(size[1]))
     log_lo, log_hi = math.log(crop_ratio[0]), math.log(crop_ratio[1])
-    ratio = torch.exp(log_lo + (log_hi - log_lo) * draws[9])
+    ratio = torch.exp(log_lo + (log_hi - log_lo) * draws[9]) * (out_w / out_h)
     crop_w = torch.clamp((area * ratio).sqrt(), max=width)
     crop_h = torch.clamp((area / ratio).sqrt(), max=height)
     x0 = (width - crop_w) * draws[10]
     y0 = (height - crop_h) * draws[11]
-    scale_x, scale_y = float(size / crop_w), float(size / crop_h)
+    scale_x, scale_y = float(out_w / crop_w), float(out_h / crop_h)
     crop = torch.tensor(
         [[scale_x, 0.0, -float(x0) * scale_x], [0.0, scale_y, -float(y0) * scale_y], [0.0, 0.0, 1.0]],
         dtype=torch.float64,
@@ -269,8 +240,9 @@ def sample_augmentation(
     return (matrix / matrix[2, 2]).float()
 
 
-def augment_frames(frames: torch.Tensor, matrix: torch.Tensor, size: int) -> torch.Tensor:
-    """Warp every frame ``(F, 3, H, W)`` by the same homography ``matrix (3, 3)`` to ``(F, 3, size, size)``.
+def augment_frames(frames: torch.Tensor, matrix: torch.Tensor, size: int | tuple[int, int]) -> torch.Tensor:
+    """Warp every frame ``(F, 3, H, W)`` by the same homography ``matrix (3, 3)`` to ``(F, 3, size, size)``
+    (``size = (height, width)``: to ``(F, 3, height, width)``).
 
     Bilinear, white outside the frame; differentiable w.r.t. ``frames``.
     """
@@ -279,27 +251,17 @@ def augment_frames(frames: torch.Tensor, matrix: torch.Tensor, size: int) -> tor
     count = frames.shape[0]
     batch = matrix.to(device=frames.device, dtype=frames.dtype).expand(count, 3, 3)
     white = torch.ones(frames.shape[1], device=frames.device, dtype=frames.dtype)
-    return warp_perspective(frames, batch, (size, size), padding_mode="fill", fill_value=white, align_corners=True)
+    shape = (size, size) if isinstance(size, int) else (int(size[0]), int(size[1]))
+    return warp_perspective(frames, batch, shape, padding_mode="fill", fill_value=white, align_corners=True)
 
 
-def resize_frames(frames: torch.Tensor, size: int) -> torch.Tensor:
-    """``(F, 3, H, W)`` -> ``(F, 3, size, size)`` (bilinear, antialiased when shrinking); identity if equal."""
-    if frames.shape[-2:] == (size, size):
+def resize_frames(frames: torch.Tensor, size: int | tuple[int, int]) -> torch.Tensor:
+    """``(F, 3, H, W)`` -> ``(F, 3, size, size)`` or ``(F, 3, *size)`` for ``size = (height, width)``
+    (bilinear, antialiased when shrinking); identity if equal."""
+    shape = (size, size) if isinstance(size, int) else (int(size[0]), int(size[1]))
+    if tuple(frames.shape[-2:]) == shape:
         return frames
-    return F.interpolate(frames, size=(size, size), mode="bilinear", align_corners=False, antialias=True)
-
-
-def vae_scale_factor(vae: Any) -> int:
-    """Pixels per latent cell of an ``AutoencoderKL``: 2^(number of blocks - 1) (8 for ModelScope)."""
-    return 2 ** (len(vae.config.block_out_channels) - 1)
-
-
-def native_frame_size(unet: Any, vae: Any) -> int | None:
-    """The frame side (px) the UNet was built for: ``sample_size`` x VAE factor (None if unknown)."""
-    sample = getattr(unet.config, "sample_size", None)
-    if isinstance(sample, (list, tuple)):
-        sample = sample[0]
-    return int(sample) * vae_scale_factor(vae) if sample else None
+    return F.interpolate(frames, size=shape, mode="bilinear", align_corners=False, antialias=True)
 
 
 def unet_autocast_dtype(setting: str, device: torch.device, weight_dtype: torch.dtype) -> torch.dtype | None:
@@ -361,20 +323,6 @@ def prepare_for_speed(
                 module.compile(**kwargs)
 
 
-@torch.no_grad()
-def encode_prompts(text_encoder: Any, tokenizer: Any, prompts: list[str], device: torch.device, dtype: torch.dtype) -> torch.Tensor:
-    """CLIP text embeddings ``(len(prompts), L, D)`` (last hidden state, padded to ``model_max_length``)."""
-    tokens = tokenizer(
-        prompts, padding="max_length", max_length=tokenizer.model_max_length, truncation=True, return_tensors="pt"
-    )
-    kwargs = {}
-    if getattr(text_encoder.config, "use_attention_mask", False):
-        kwargs["attention_mask"] = tokens.attention_mask.to(device)
-    encoder_device = next(text_encoder.parameters()).device
-    hidden = text_encoder(tokens.input_ids.to(encoder_device), **kwargs)[0]
-    return hidden.to(device=device, dtype=dtype)
-
-
 # ----------------------------------------------------------------------------------------------
 # The guidance component
 
@@ -420,24 +368,26 @@ class SDSGuidance:
         self.scheduler = components.scheduler
         self.prompt = prompt
         self.negative_prompt = negative_prompt
-        self.device = next(self.unet.parameters()).device
-        self.dtype = next(self.unet.parameters()).dtype
-        num_train = int(self.scheduler.config.num_train_timesteps)
-        self.config.validate(num_train)
-        self.prediction_type = getattr(self.scheduler.config, "prediction_type", "epsilon")
-        if self.prediction_type not in PREDICTION_TYPES:
-            raise ConfigError(f"unsupported scheduler prediction_type {self.prediction_type!r}")
-        self.alphas_cumprod = self.scheduler.alphas_cumprod.to(device=self.device, dtype=torch.float32)
-        self.scaling_factor = float(self.vae.config.scaling_factor)
-        self.shift_factor = float(getattr(self.vae.config, "shift_factor", None) or 0.0)
-        self.latent_channels = int(self.vae.config.latent_channels)
-        self.latent_factor = vae_scale_factor(self.vae)
-        self.frame_size = self.config.render_size or native_frame_size(self.unet, self.vae)
+        self.prior: VideoPrior = video_prior(components)
+        """The model's text path, encoder and noise process (:mod:`.prior`)."""
+        self.device, self.dtype = self.prior.device, self.prior.dtype
+        self.config.validate(self.prior.num_train_timesteps)
+        self.prediction_type = self.prior.prediction_type
+        self.alphas_cumprod = getattr(self.prior, "alphas_cumprod", None)
+        self.latent_channels = self.prior.latent_channels
+        self.latent_factor = self.prior.spatial_factor
+        if self.config.vae_chunk not in VAE_CHUNK_MODES and not self.prior.frame_independent:
+            raise ConfigError(f"guidance: the {self.prior.family} VAE encodes the clip as a whole; --vae-chunk must be auto or all")
+        size = self.config.render_size or self.prior.native_size
+        self.frame_shape: tuple[int, int] | None = None if size is None else ((size, size) if isinstance(size, int) else tuple(size))
+        """``(height, width)`` px of the frames given to the VAE (None = the rendered frames' own)."""
+        self.frame_size = None if self.frame_shape is None else (
+            self.frame_shape[0] if self.frame_shape[0] == self.frame_shape[1] else self.frame_shape)
+        if self.frame_shape is not None:
+            self.prior.check_size(*self.frame_shape)
         self.model = components.describe()
         # [unconditional, conditional]: the order of the classifier-free guidance batch.
-        self.text_embeddings = encode_prompts(
-            components.text_encoder, components.tokenizer, [negative_prompt, prompt], self.device, self.dtype
-        )
+        self.text_embeddings = self.prior.encode_prompts(components.text_encoder, components.tokenizer, [negative_prompt, prompt])
         if not self.config.keep_text_encoder:
             components.text_encoder = None
             gc.collect()
@@ -467,10 +417,12 @@ class SDSGuidance:
         negative_prompt: str = "",
         variant: str | None = "auto",
         local_files_only: bool | None = None,
+        family: str | None = None,
     ) -> "SDSGuidance":
-        """Load the components through :func:`~sketchmotion.pretrained.load_text_to_video` and build the guidance."""
+        """Load the components through :func:`~sketchmotion.pretrained.load_text_to_video` (``family``:
+        None = detected) and build the guidance."""
         components = load_text_to_video(
-            model, device, dtype, revision, variant=variant, local_files_only=local_files_only
+            model, device, dtype, revision, variant=variant, local_files_only=local_files_only, family=family
         )
         return cls(components, prompt, negative_prompt=negative_prompt, config=config)
 
@@ -482,82 +434,79 @@ class SDSGuidance:
             "negative_prompt": self.negative_prompt,
             "frame_size": self.frame_size,
             "prediction_type": self.prediction_type,
+            "prior": self.prior.describe(),
             "config": dataclasses.asdict(self.config),
         }
 
     # ---- random draws
 
-    def _size_for(self, frames: torch.Tensor) -> int:
-        if self.frame_size is not None:
-            return int(self.frame_size)
+    def _shape_for(self, frames: torch.Tensor) -> tuple[int, int]:
+        """``(height, width)`` of the frames given to the VAE."""
+        if self.frame_shape is not None:
+            return self.frame_shape
         if frames.shape[-1] != frames.shape[-2]:
             raise InputError(f"frames must be square without a render_size, got {tuple(frames.shape[-2:])}")
-        return int(frames.shape[-1])
+        side = int(frames.shape[-1])
+        self.prior.check_size(side, side)
+        return side, side
 
     def sample_draws(self, frames: torch.Tensor, generator: torch.Generator | None = None) -> SDSDraws:
         """Draw augmentation, timestep, posterior noise and noise for ``frames (F, 3, H, W)``, in that order."""
-        count, _, height, width = frames.shape
-        size = self._size_for(frames)
+        count = frames.shape[0]
+        self.prior.check_frames(count)
+        out_h, out_w = self._shape_for(frames)
+        height, width = self._letterboxed_shape(frames)
         cfg = self.config
         augmentation = None
         if cfg.augment:
             augmentation = sample_augmentation(
-                height, width, size, perspective=cfg.perspective, crop_scale=cfg.crop_scale,
-                crop_ratio=cfg.crop_ratio, generator=generator,
+                height, width, out_h if out_h == out_w else (out_h, out_w), perspective=cfg.perspective,
+                crop_scale=cfg.crop_scale, crop_ratio=cfg.crop_ratio, generator=generator,
             )
         device = generator.device if generator is not None else torch.device("cpu")
         timestep = torch.randint(cfg.t_min, cfg.t_max, (1,), generator=generator, device=device).cpu()
-        latent = size // self.latent_factor
-        shape = (count, self.latent_channels, latent, latent)
+        shape = self.prior.posterior_shape(count, out_h, out_w)
         posterior = _randn(shape, generator).cpu() if cfg.posterior == "sample" else None
-        noise = _randn((1, self.latent_channels, count, latent, latent), generator).cpu()
+        noise = _randn(self.prior.noise_shape(count, out_h, out_w), generator).cpu()
         return SDSDraws(augmentation, timestep, posterior, noise)
+
+    def _letterboxed_shape(self, frames: torch.Tensor) -> tuple[int, int]:
+        """``(height, width)`` of ``frames`` once letter-boxed to the model's aspect (:func:`~.prior.letterbox`)."""
+        left, right, top, bottom = letterbox_padding(frames.shape[-2], frames.shape[-1], *self._shape_for(frames))
+        return frames.shape[-2] + top + bottom, frames.shape[-1] + left + right
 
     # ---- pieces of a step
 
     def prepare_frames(self, frames: torch.Tensor, draws: SDSDraws) -> torch.Tensor:
-        """Augment (or only resize) ``frames`` to ``(F, 3, S, S)`` float32, differentiably."""
-        size = self._size_for(frames)
-        frames = frames.to(device=self.device, dtype=torch.float32)
+        """Letter-box to the model's aspect, then augment (or only resize) ``frames`` to
+        ``(F, 3, H, W)`` float32 at the model's frame size, differentiably."""
+        out_h, out_w = self._shape_for(frames)
+        frames = letterbox(frames.to(device=self.device, dtype=torch.float32), out_h, out_w)
+        size = out_h if out_h == out_w else (out_h, out_w)
         if draws.augmentation is not None:
             return augment_frames(frames, draws.augmentation, size)
         return resize_frames(frames, size)
 
     def encode(self, frames: torch.Tensor, posterior_noise: torch.Tensor | None) -> torch.Tensor:
-        """Scaled latents ``(n, C, h, w)`` float32 of frames ``(n, 3, S, S)`` in [0, 1].
-
-        ``(mean + std * posterior_noise - shift) * scaling_factor`` (the mean without noise);
-        differentiable when gradients are enabled.
-        """
-        pixels = (frames * 2.0 - 1.0).to(self.vae.dtype)
-        if self.channels_last:
-            pixels = pixels.contiguous(memory_format=torch.channels_last)
-        dist = self.vae.encode(pixels).latent_dist
-        latents = dist.mean.float()
-        if posterior_noise is not None:
-            latents = latents + dist.std.float() * posterior_noise.to(latents.device)
-        return (latents - self.shift_factor) * self.scaling_factor
+        """Latents float32 of frames ``(n, 3, H, W)`` in [0, 1] in the prior's layout: ``(n, C, h, w)``
+        for a per-frame VAE, ``(1, C, f, h, w)`` for a video VAE (:meth:`.prior.VideoPrior.encode`);
+        differentiable when gradients are enabled."""
+        return self.prior.encode(frames, posterior_noise, channels_last=self.channels_last)
 
     @torch.no_grad()
     def predict_noise_branches(self, noisy: torch.Tensor, timestep: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(ε_u, ε_c)``, each ``(1, C, F, h, w)`` float32: the unconditional and conditional noise
-        estimates of ONE UNet call on the batch ``[noisy, noisy]`` at ``timestep (1,)``.
+        """``(unconditional, conditional)``, each ``(1, C, f, h, w)`` float32: the noise estimates
+        ``(ε_u, ε_c)`` (DDPM priors) or velocities ``(v_u, v_c)`` (flow priors) of ONE denoiser call
+        on the batch ``[noisy, noisy]`` at ``timestep (1,)``.
 
         Every guidance scale is formed from this pair (:func:`classifier_free_guidance`). The call
         runs under ``torch.autocast`` when :attr:`autocast_dtype` is set.
         """
-        doubled = torch.cat([noisy, noisy])
-        t = timestep.to(self.device)
-        with torch.autocast(self.device.type, dtype=self.autocast_dtype or torch.float32, enabled=self.autocast_dtype is not None):
-            out = self.unet(doubled.to(self.dtype), t, encoder_hidden_states=self.text_embeddings).sample
-        alpha_bar = self.alphas_cumprod[t].view(-1, 1, 1, 1, 1)
-        eps = epsilon_from_prediction(out.float(), doubled.float(), alpha_bar, self.prediction_type)
-        eps_uncond, eps_cond = eps.chunk(2)
-        return eps_uncond, eps_cond
+        return self.prior.predict_branches(noisy, timestep, self.text_embeddings, self.autocast_dtype)
 
     @torch.no_grad()
     def predict_noise(self, noisy: torch.Tensor, timestep: torch.Tensor, guidance_scale: float) -> torch.Tensor:
-        """Guided noise estimate ``ε̂ (1, C, F, h, w)`` float32 for noisy latents at ``timestep (1,)``."""
+        """Guided estimate ``ε̂`` (or ``v̂`` of a flow prior) ``(1, C, f, h, w)`` float32 at ``timestep (1,)``."""
         eps_uncond, eps_cond = self.predict_noise_branches(noisy, timestep)
         return classifier_free_guidance(eps_uncond, eps_cond, guidance_scale)
 
@@ -565,7 +514,8 @@ class SDSGuidance:
     def latent_gradient(
         self, latents: torch.Tensor, timestep: torch.Tensor, noise: torch.Tensor, guidance_scale: float
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(w(t)(ε̂ - ε), ε̂)``, both ``(1, C, F, h, w)`` float32, for video latents ``(1, C, F, h, w)``."""
+        """``(w(t)(ε̂ - ε), ε̂ - ε)``, both ``(1, C, f, h, w)`` float32, for video latents ``(1, C, f, h, w)``
+        (a flow prior: ``(w(τ)(v̂ - (ε - z)), v̂ - (ε - z))``)."""
         (gradient, eps_hat), = self.latent_gradients(latents, timestep, noise, [guidance_scale])
         return gradient, eps_hat
 
@@ -573,21 +523,16 @@ class SDSGuidance:
     def latent_gradients(
         self, latents: torch.Tensor, timestep: torch.Tensor, noise: torch.Tensor, guidance_scales: Sequence[float]
     ) -> list[tuple[torch.Tensor, torch.Tensor]]:
-        """``[(w(t)(ε̂_s - ε), ε̂_s) for s in guidance_scales]`` from ONE UNet call (shapes as
-        :meth:`latent_gradient`)."""
+        """``[(w(t)(ε̂_s - ε), ε̂_s - ε) for s in guidance_scales]`` from ONE denoiser call (shapes and
+        the flow prior's direction as :meth:`latent_gradient`)."""
         noise = noise.to(self.device)
-        alpha_bar = self.alphas_cumprod[timestep.to(self.device)].view(-1, 1, 1, 1, 1)
-        noisy = add_noise(latents.float(), noise, alpha_bar)
-        eps_uncond, eps_cond = self.predict_noise_branches(noisy, timestep)
-        weight = sds_weight(alpha_bar, self.config.weighting)
-        pairs = []
-        for scale in guidance_scales:
-            eps_hat = classifier_free_guidance(eps_uncond, eps_cond, float(scale))
-            pairs.append((sds_gradient(eps_hat, noise, weight), eps_hat))
-        return pairs
+        latents = latents.float().to(self.device)
+        noisy = self.prior.add_noise(latents, noise, timestep)
+        branches = self.predict_noise_branches(noisy, timestep)
+        return self.prior.directions(latents, noise, timestep, branches, guidance_scales, self.config.weighting)
 
     def _encode_no_grad(self, frames: torch.Tensor, posterior_noise: torch.Tensor | None) -> torch.Tensor:
-        chunk = self.config.encode_chunk or frames.shape[0]
+        chunk = (self.config.encode_chunk if self.prior.frame_independent else None) or frames.shape[0]
         with torch.no_grad():
             # Chunks of frames only bound memory; each frame is encoded independently.
             return torch.cat([
@@ -649,7 +594,7 @@ class SDSGuidance:
         """The encoder-graph plan for ``num_frames`` frames of ``size`` px: None = one graph, else
         the frames per re-encoded chunk (see :attr:`GuidanceConfig.vae_chunk`)."""
         setting = self.config.vae_chunk
-        if setting == "all":
+        if setting == "all" or not self.prior.frame_independent:  # a video VAE's graph is one piece
             return None
         if not isinstance(setting, str):
             return int(setting)
@@ -707,7 +652,9 @@ class SDSGuidance:
             try:
                 return self._step(augmented, draws, guidance_scales, wants_grad, chunk=None)
             except torch.OutOfMemoryError:
-                pass  # leave the handler first, so the failed attempt's tensors can be freed
+                if not self.prior.frame_independent:
+                    raise
+                # else leave the handler first, so the failed attempt's tensors can be freed
             chunk = self._chunks_after_out_of_memory(count, size)
         return self._step(augmented, draws, guidance_scales, wants_grad, chunk)
 
@@ -718,11 +665,10 @@ class SDSGuidance:
         posterior = None if draws.posterior_noise is None else draws.posterior_noise.to(self.device)
         graph = self._encoder_graph(pixels, posterior) if wants_grad and chunk is None else None
         latents = graph[1].detach() if graph is not None else self._encode_no_grad(pixels, posterior)
-        pairs = self.latent_gradients(frames_to_video_latents(latents), draws.timestep, draws.noise, guidance_scales)
-        noise = draws.noise.to(self.device)
+        pairs = self.latent_gradients(self.prior.to_video(latents), draws.timestep, draws.noise, guidance_scales)
         residuals, all_terms = [], []
-        for gradient, eps_hat in pairs:
-            residual = (eps_hat - noise).pow(2).mean()
+        for gradient, difference in pairs:
+            residual = difference.pow(2).mean()
             residuals.append(residual)
             all_terms.append({
                 "sds": float(residual),
@@ -732,7 +678,7 @@ class SDSGuidance:
         if not wants_grad:
             return [GuidanceResult(loss=residual.detach(), terms=terms) for residual, terms in zip(residuals, all_terms)]
         pixel_grads = self.frame_gradients(
-            pixels, posterior, [video_latents_to_frames(gradient) for gradient, _ in pairs], chunk, graph=graph
+            pixels, posterior, [self.prior.from_video(gradient) for gradient, _ in pairs], chunk, graph=graph
         )
         del graph
         results = []

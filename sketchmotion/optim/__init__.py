@@ -1,7 +1,8 @@
-"""The optimisation stage: configs and presets, the LiveSketch schedule, the loop."""
+"""The optimisation stage: configs and presets, the LiveSketch schedule, the loop, the track fitter."""
 
 from ..runs.folder import CHECKPOINT_NAME
 from .config import (
+    FITTERS,
     OPTIMIZERS,
     PASSES,
     PRESETS,
@@ -13,11 +14,13 @@ from .config import (
     apply_target_defaults,
 )
 from .loop import GuidedView, OptimResult, StepInfo, optimise
+from .track import TrackConfig, fit  # the module stays reachable as sketchmotion.optim.track
 from .refine import RefinementMLP
 from .schedule import livesketch_lr_factor
 
 __all__ = [
     "CHECKPOINT_NAME",
+    "FITTERS",
     "GuidedView",
     "OPTIMIZERS",
     "OptimConfig",
@@ -29,8 +32,10 @@ __all__ = [
     "RefinementMLP",
     "RunConfig",
     "StepInfo",
+    "TrackConfig",
     "apply_preset",
     "apply_target_defaults",
+    "fit",
     "livesketch_lr_factor",
     "optimise",
 ]

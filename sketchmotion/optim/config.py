@@ -27,6 +27,8 @@ OPTIMIZERS = ("adam", "tensorwise-adam")
 """Values of :attr:`OptimConfig.optimizer`."""
 REGULARIZER_SCHEDULES = ("joint", "paper")
 """Values of :attr:`OptimConfig.regularizer_schedule`."""
+FITTERS = ("joint", "track")
+"""Values of :attr:`OptimConfig.fitter`."""
 
 
 @dataclass
@@ -74,6 +76,14 @@ class OptimConfig:
     """``joint``: LA and ARAP are added to the loss of the same backward pass. ``paper``: after each
     guidance update a small refinement MLP maps the control points to refined ones, trained on
     LA + ARAP + a fidelity term to the guided result (the paper's two-stage description)."""
+    fitter: Literal["joint", "track"] = "joint"
+    """How a target clip (``--target``, ``--method video``) is fitted. ``joint``: the motion network,
+    all frames at once, by the gradient of the target loss (the loop above). ``track``: follow the
+    clip frame by frame from the rest pose, every stroke placed by a search for the rigid motion
+    that puts it on the frame's ink, then ``steps`` steps of refinement of the points themselves
+    (:mod:`sketchmotion.optim.track`): recovers large motions of one stroke across others, where
+    the joint fit stalls (``bench/track.py``). Needs target-video guidance; writes no checkpoint
+    (a resumed run fits again)."""
     refine_steps: int = 1
     """Refinement-MLP updates per step (``paper`` schedule)."""
     refine_lr: float = 1e-3
@@ -102,6 +112,7 @@ class OptimConfig:
             (self.passes in PASSES, f"passes must be one of {', '.join(PASSES)}"),
             (self.optimizer in OPTIMIZERS, f"optimizer must be one of {', '.join(OPTIMIZERS)}"),
             (self.regularizer_schedule in REGULARIZER_SCHEDULES, f"regularizer schedule must be one of {', '.join(REGULARIZER_SCHEDULES)}"),
+            (self.fitter in FITTERS, f"fitter must be one of {', '.join(FITTERS)}"),
             (self.lr_local >= 0 and self.lr_global >= 0, "learning rates must be >= 0"),
             (self.checkpoint_every >= 1, "checkpoint-every must be >= 1"),
             (self.edge_start > 0 and self.edge_end > 0, "edge widths must be > 0"),
@@ -125,6 +136,9 @@ class RunConfig:
     """Target animation/video for target-video guidance (instead of the text-to-video prior)."""
     model: str = "ali-vilab/text-to-video-ms-1.7b"
     """Hub id or local folder of the text-to-video model."""
+    prior_family: str | None = None
+    """Family of the model (``modelscope``, ``animatediff``, ``wan``: :mod:`sketchmotion.pretrained.families`);
+    None = detected from the folder / hub id when the run starts, and recorded in ``config.json``."""
     revision: str | None = None
     offline: bool = False
     """Never contact the hub: use only a local folder or the Hugging Face cache."""

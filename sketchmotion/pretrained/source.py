@@ -106,20 +106,28 @@ def _source_from_folder(path: Path, model_id: str, revision: str | None, from_hu
     return ModelSource(path, model_id, revision, from_hub, layout, weights)
 
 
+_DENOISER_CLASSES = {
+    "text-to-video model": ("unet", ("UNet3DConditionModel",)),
+    "AnimateDiff text-to-video model": ("unet", ("UNetMotionModel", "UNet2DConditionModel")),
+    "Wan text-to-video model": ("transformer", ("WanTransformer3DModel",)),
+}
+
+
 def _check_model_index(path: Path, layout: Layout) -> None:
-    """A ``model_index.json`` that names other component classes means a different kind of model."""
-    if layout is not TEXT_TO_VIDEO_LAYOUT or not (path / "model_index.json").is_file():
+    """A ``model_index.json`` that names another denoiser class means a different kind (family) of model."""
+    if layout.kind not in _DENOISER_CLASSES or not (path / "model_index.json").is_file():
         return
     try:
         index = json.loads((path / "model_index.json").read_text())
     except (OSError, ValueError) as exc:
         raise ModelNotFoundError(f"{path}/model_index.json is unreadable ({exc})") from exc
-    unet = index.get("unet") if isinstance(index, dict) else None
-    if isinstance(unet, list) and len(unet) == 2 and unet[1] not in (None, "UNet3DConditionModel"):
+    key, classes = _DENOISER_CLASSES[layout.kind]
+    entry = index.get(key) if isinstance(index, dict) else None
+    if isinstance(entry, list) and len(entry) == 2 and entry[1] not in (None, *classes):
         raise InputError(
-            f"{path} is not a ModelScope-style text-to-video model: its model_index.json names unet "
-            f"{unet[1]} (expected UNet3DConditionModel); pass --model with a text-to-video model such as "
-            f"{DEFAULT_TEXT_TO_VIDEO}"
+            f"{path} is not a {layout.kind}: its model_index.json names {key} {entry[1]} (expected "
+            f"{' or '.join(classes)}); pass --model with a text-to-video model such as {DEFAULT_TEXT_TO_VIDEO}, "
+            "or --prior-family for a folder of another family"
         )
 
 

@@ -1,4 +1,8 @@
-"""Loading a ModelScope-style text-to-video model (the prior of the SDS guidance), part by part."""
+"""Loading a text-to-video model (the prior of the SDS guidance), part by part, for each family.
+
+The families (:mod:`.families`): ``modelscope`` (UNet3D + per-frame VAE + CLIP text), ``animatediff``
+(SD-1.5 UNet + motion adapter = ``UNetMotionModel``, per-frame VAE, CLIP text) and ``wan``
+(``WanTransformer3DModel`` + causal 3-D VAE + UMT5 text, flow matching)."""
 
 from __future__ import annotations
 
@@ -11,21 +15,25 @@ import torch
 
 from ..device import resolve_device, resolve_dtype
 from .environment import library_versions
-from .layouts import DEFAULT_TEXT_TO_VIDEO, TEXT_TO_VIDEO_LAYOUT, choose_variant
+from .families import DENOISER_PART, FAMILY_LAYOUTS, check_family, detect_family, family_of_hub_id
+from .layouts import DEFAULT_TEXT_TO_VIDEO, choose_variant
 from .loading import diffusers_kwargs, freeze, load_part, require
-from .toy import model_defaults
+from .toy import TOY_MODEL, model_defaults
 from .source import ModelSource, resolve_model_source
 
 
 @dataclass
 class TextToVideoComponents:
-    """The separately loaded parts of a ModelScope-style text-to-video model (diffusers style).
+    """The separately loaded parts of a text-to-video model (diffusers style), of one ``family``.
 
-    ``unet``: ``UNet3DConditionModel`` taking latents ``(B, C, F, h, w)``; ``vae``:
-    ``AutoencoderKL`` (frames ``(F, 3, H, W)`` in [-1, 1]); ``text_encoder``: ``CLIPTextModel``
-    (None once released, see :class:`~sketchmotion.guidance.sds.SDSGuidance`); ``tokenizer``;
-    ``scheduler``: ``DDPMScheduler`` (its ``alphas_cumprod`` define the noise levels).
-    All models are in eval mode with ``requires_grad`` off, on ``device`` in ``dtype``.
+    ``unet``: the denoising network, taking latents ``(B, C, f, h, w)``: ``UNet3DConditionModel``
+    (modelscope), ``UNetMotionModel`` (animatediff) or ``WanTransformer3DModel`` (wan); ``vae``:
+    ``AutoencoderKL`` (per frame, ``(F, 3, H, W)`` in [-1, 1]) or ``AutoencoderKLWan`` (the clip,
+    ``(1, 3, F, H, W)``); ``text_encoder``: ``CLIPTextModel`` or ``UMT5EncoderModel`` (None once
+    released, see :class:`~sketchmotion.guidance.sds.SDSGuidance`); ``tokenizer``; ``scheduler``:
+    ``DDPMScheduler`` (its ``alphas_cumprod`` define the noise levels) or, for flow matching, the
+    folder's own flow scheduler. All models are in eval mode with ``requires_grad`` off, on
+    ``device`` in ``dtype``.
     """
 
     unet: Any
@@ -41,12 +49,21 @@ class TextToVideoComponents:
     variants: dict[str, str | None] = field(default_factory=dict)
     defaults: dict[str, Any] = field(default_factory=dict)
     """The folder's recorded native clip, run settings and vocabulary (:func:`~.toy.model_defaults`)."""
+    family: str = "modelscope"
+    """The prior family (:data:`~.families.FAMILIES`)."""
 
     def describe(self) -> dict[str, Any]:
         """JSON-ready identification for run configs and reports."""
         return {
             "model": self.model_id,
             "revision": self.revision,
+            "family": self.family,
+            "classes": {
+                name: type(module).__name__
+                for name, module in (("unet", self.unet), ("vae", self.vae), ("text_encoder", self.text_encoder),
+                                     ("tokenizer", self.tokenizer), ("scheduler", self.scheduler))
+                if module is not None
+            },
             "path": str(self.path) if self.path else None,
             "device": str(self.device),
             "dtype": str(self.dtype).removeprefix("torch."),
@@ -60,6 +77,38 @@ class TextToVideoComponents:
         }
 
 
+def choose_family(model: str | os.PathLike, family: str | None = None) -> str:
+    """The family to load ``model`` (hub id or folder) as: ``family`` when given, else detected
+    from the folder (:func:`~.families.detect_family`), else known for the hub id, else ``modelscope``."""
+    if family is not None:
+        return check_family(family)
+    name = os.fspath(model).strip()
+    if name == TOY_MODEL:
+        return "modelscope"
+    path = Path(name).expanduser()
+    if path.is_dir():
+        return detect_family(path) or "modelscope"
+    return family_of_hub_id(name) or _cached_hub_family(name) or "modelscope"
+
+
+def _cached_hub_family(model_id: str) -> str | None:
+    """The family named by a hub model's ``model_index.json`` when the cache holds it (no network)."""
+    try:
+        from huggingface_hub import try_to_load_from_cache
+
+        from .environment import hub_cache_dir
+
+        cached = try_to_load_from_cache(model_id, "model_index.json", cache_dir=hub_cache_dir())
+    except (ImportError, OSError, ValueError):
+        return None
+    if not isinstance(cached, str):
+        return None
+    try:
+        return detect_family(Path(cached).parent)
+    except Exception:  # an unreadable cached index only means "unknown": the layout check reports it
+        return None
+
+
 def load_text_to_video(
     model: str | os.PathLike | ModelSource = DEFAULT_TEXT_TO_VIDEO,
     device: str | torch.device = "auto",
@@ -68,35 +117,61 @@ def load_text_to_video(
     variant: str | None = "auto",
     *,
     local_files_only: bool | None = None,
+    family: str | None = None,
 ) -> TextToVideoComponents:
-    """Load UNet3DConditionModel, AutoencoderKL, CLIPTextModel, CLIPTokenizer and DDPMScheduler one by one.
+    """Load the denoiser, VAE, text encoder, tokenizer and scheduler of a text-to-video model one by one.
 
-    ``model``: hub id, folder or an already resolved :class:`ModelSource`. ``dtype``: None/"auto"
+    ``model``: hub id, folder or an already resolved :class:`ModelSource`. ``family``: one of
+    :data:`~.families.FAMILIES`, or None to detect it (:func:`choose_family`). ``dtype``: None/"auto"
     = float16 on CUDA, float32 elsewhere. ``variant``: "auto" (fp16 weights for a float16 dtype
-    when present), "fp16" (required) or None (full-precision weights required). The deprecated
-    ``TextToVideoSDPipeline`` is not used.
+    when present), "fp16" (required) or None (full-precision weights required). No pipeline class
+    is used (ModelScope's ``TextToVideoSDPipeline`` is deprecated).
     """
     torch_device = resolve_device(device)
     torch_dtype = resolve_dtype(dtype, torch_device)
     if isinstance(model, ModelSource):
         source = model
+        family = next((name for name, layout in FAMILY_LAYOUTS.items() if layout is source.layout), "modelscope")
     else:
+        family = choose_family(model, family)
         source = resolve_model_source(
-            model, revision, local_files_only, layout=TEXT_TO_VIDEO_LAYOUT, prefer_fp16=torch_dtype == torch.float16
+            model, revision, local_files_only, layout=FAMILY_LAYOUTS[family], prefer_fp16=torch_dtype == torch.float16
         )
     diffusers = require("diffusers")
     transformers = require("transformers")
+    denoiser_part = DENOISER_PART[family]
     variants = {}
-    for part in ("unet", "vae", "text_encoder"):
-        variants[part] = choose_variant(source.variants(part), torch_dtype, variant)
+    for part in source.layout.parts:
+        if part.weights:
+            variants[part.name] = choose_variant(source.variants(part.name), torch_dtype, variant)
     extra = diffusers_kwargs()
-    unet = load_part(source, "unet", diffusers.UNet3DConditionModel, dtype=torch_dtype, variant=variants["unet"], **extra)
-    vae = load_part(source, "vae", diffusers.AutoencoderKL, dtype=torch_dtype, variant=variants["vae"], **extra)
-    text_encoder = load_part(
-        source, "text_encoder", transformers.CLIPTextModel, dtype=torch_dtype, variant=variants["text_encoder"]
-    )
-    tokenizer = load_part(source, "tokenizer", transformers.CLIPTokenizer)
-    scheduler = load_part(source, "scheduler", diffusers.DDPMScheduler)
+
+    def diffusers_part(part: str, cls: Any) -> Any:
+        # a model that keeps some modules in float32 (Wan's transformer) needs diffusers' default loading
+        kwargs = {} if getattr(cls, "_keep_in_fp32_modules", None) else extra
+        return load_part(source, part, cls, dtype=torch_dtype, variant=variants[part], **kwargs)
+
+    if family == "modelscope":
+        unet = diffusers_part("unet", diffusers.UNet3DConditionModel)
+    elif family == "animatediff":
+        unet = _load_motion_unet(source, diffusers, diffusers_part)
+    else:
+        unet = diffusers_part("transformer", diffusers.WanTransformer3DModel)
+    if family == "wan":
+        vae = diffusers_part("vae", diffusers.AutoencoderKLWan)
+        text_encoder = load_part(source, "text_encoder", transformers.UMT5EncoderModel, dtype=torch_dtype,
+                                 variant=variants["text_encoder"])
+        tokenizer = load_part(source, "tokenizer", transformers.AutoTokenizer)
+        scheduler = load_part(source, "scheduler", _flow_scheduler_class(source, diffusers))
+    else:
+        vae = diffusers_part("vae", diffusers.AutoencoderKL)
+        text_encoder = load_part(
+            source, "text_encoder", transformers.CLIPTextModel, dtype=torch_dtype, variant=variants["text_encoder"]
+        )
+        tokenizer = load_part(source, "tokenizer", transformers.CLIPTokenizer)
+        scheduler = load_part(source, "scheduler", diffusers.DDPMScheduler)
+    if denoiser_part != "unet":
+        variants["unet"] = variants.pop(denoiser_part)
     return TextToVideoComponents(
         unet=freeze(unet, torch_device),
         vae=freeze(vae, torch_device),
@@ -110,5 +185,33 @@ def load_text_to_video(
         dtype=torch_dtype,
         variants=variants,
         defaults=model_defaults(source.path),
+        family=family,
     )
 
+
+def _load_motion_unet(source: ModelSource, diffusers: Any, diffusers_part: Any) -> Any:
+    """AnimateDiff's ``UNetMotionModel``: saved whole in ``unet/``, or an SD-1.5 ``UNet2DConditionModel``
+    there combined with ``motion_adapter/`` (``UNetMotionModel.from_unet2d``)."""
+    import json
+
+    config = json.loads((source.path / "unet" / "config.json").read_text())
+    if config.get("_class_name") == "UNet2DConditionModel":
+        unet2d = diffusers_part("unet", diffusers.UNet2DConditionModel)
+        adapter = diffusers_part("motion_adapter", diffusers.MotionAdapter)
+        return diffusers.UNetMotionModel.from_unet2d(unet2d, adapter).to(unet2d.dtype)
+    return diffusers_part("unet", diffusers.UNetMotionModel)
+
+
+_FLOW_SCHEDULERS = ("FlowMatchEulerDiscreteScheduler", "UniPCMultistepScheduler", "DPMSolverMultistepScheduler")
+
+
+def _flow_scheduler_class(source: ModelSource, diffusers: Any) -> Any:
+    """The flow-matching scheduler class the folder's ``scheduler_config.json`` names (Wan ships UniPC
+    with flow sigmas), or ``FlowMatchEulerDiscreteScheduler``."""
+    import json
+
+    try:
+        name = json.loads((source.path / "scheduler" / "scheduler_config.json").read_text()).get("_class_name")
+    except (OSError, ValueError):
+        name = None
+    return getattr(diffusers, name if name in _FLOW_SCHEDULERS else "FlowMatchEulerDiscreteScheduler")

@@ -8,6 +8,7 @@ imported as ``sketchmotion.runs.report``, never from here.
 
 from .folder import (
     ANIMATION_NAME,
+    ATTEMPTS_NAME,
     CHECKPOINT_NAME,
     CONFIG_NAME,
     EVAL_NAME,
@@ -19,6 +20,7 @@ from .folder import (
     RUN_PICTURES,
     RunFolder,
     RunStatus,
+    append_json_line,
     comparable_config,
     read_config_file,
     read_history_file,
@@ -26,6 +28,7 @@ from .folder import (
 
 __all__ = [
     "ANIMATION_NAME",
+    "ATTEMPTS_NAME",
     "CHECKPOINT_NAME",
     "CONFIG_NAME",
     "EVAL_NAME",
@@ -37,6 +40,7 @@ __all__ = [
     "RUN_PICTURES",
     "RunFolder",
     "RunStatus",
+    "append_json_line",
     "comparable_config",
     "read_config_file",
     "read_history_file",

@@ -8,6 +8,7 @@ A run folder holds::
     history.json     the loss terms of every step
     losses.png, motion.png, filmstrip.png    the run's pictures (:mod:`.report`)
     eval.json, animation.svg                 written by ``ablate``: the cached scores, a preview
+    attempts.jsonl   written by ``batch`` / ``ablate``: one line per event of each attempt at the run
 
 This module is the only place those names are written. It sits low (it needs the animation file
 format, not the optimiser): the loop, the evaluation and the pipeline all read a run through it.
@@ -35,6 +36,10 @@ EVAL_NAME = "eval.json"
 """``ablate``'s cached evaluation of the run (with what it was computed from)."""
 PREVIEW_NAME = "animation.svg"
 """``ablate``'s animated-SVG preview of the run."""
+ATTEMPTS_NAME = "attempts.jsonl"
+"""``batch``'s log of the run: one JSON line per event (``start``, ``running`` with the step it
+resumed from, ``done`` / ``failed`` / ``interrupted``), each with the worker (``host:pid``); a
+``start`` not followed by an end is an attempt whose worker was lost. Appended, never rewritten."""
 GENERATED_NAME = "generated.npz"
 """``--method video``: the clip sampled from the prior (``frames``: ``(F, S, S, 3)`` uint8 RGB), the
 fit's target; a resumed run reads it instead of sampling again."""
@@ -119,6 +124,21 @@ def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any]) -> None:
         torch.save(dict(state), tmp)
 
 
+def append_json_line(path: str | os.PathLike, record: Mapping[str, Any]) -> None:
+    """Append ``record`` as one JSON line to ``path``: a single ``write`` of the whole line in append
+    mode, flushed and fsynced, so readers never see half a line from a finished write and
+    concurrent appenders (one line each) do not interleave on a local filesystem."""
+    line = (json.dumps(dict(record), ensure_ascii=False, allow_nan=False, default=str) + "\n").encode("utf-8")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+    try:
+        os.write(fd, line)
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 class RunFolder:
     """A run folder's paths and readers (the folder need not exist yet)."""
 
@@ -152,6 +172,10 @@ class RunFolder:
     @property
     def preview_path(self) -> Path:
         return self.path / PREVIEW_NAME
+
+    @property
+    def attempts_path(self) -> Path:
+        return self.path / ATTEMPTS_NAME
 
     @property
     def generated_path(self) -> Path:
@@ -246,6 +270,20 @@ class RunFolder:
             return RunStatus.RESUMED
         return RunStatus.ANIMATED
 
+    def attempts(self) -> list[dict[str, Any]]:
+        """The events of ``attempts.jsonl`` (``[]`` without one; unreadable lines, e.g. a torn last line, are left out)."""
+        if not self.attempts_path.is_file():
+            return []
+        events = []
+        for line in self.attempts_path.read_text(encoding="utf-8", errors="replace").splitlines():
+            try:
+                event = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(event, dict):
+                events.append(event)
+        return events
+
     def animation_stamp(self) -> dict[str, int]:
         """Size and modification time of ``animation.npz``: what a cached evaluation was made from."""
         stat = self.animation_path.stat()
@@ -254,6 +292,10 @@ class RunFolder:
     # ---- writing
     def write_history(self, history: Sequence[Mapping[str, Any]]) -> Path:
         return atomic_write_text(self.history_path, json.dumps(list(history)))
+
+    def append_attempt(self, event: Mapping[str, Any]) -> None:
+        """Append one event to ``attempts.jsonl``: one line in one write, flushed to disk (a log, so not atomic-renamed)."""
+        append_json_line(self.attempts_path, event)
 
     def remove_results(self) -> None:
         """Delete what another configuration left (animation, checkpoint, history, cached scores, preview)."""

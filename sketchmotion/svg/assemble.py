@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from ..errors import ConfigError, SVGError
-from .curves import EllipticalArc, cubic_bounds, pieces_for_length, subdivide_cubics
+from .curves import EllipticalArc, arc_piece_counts, arcs_to_cubics, cubic_bounds, pieces_for_length, quarter_pieces, subdivide_cubics
 from .pathdata import Primitive
 from .shapes import MAX_SEGMENTS
 from .sketch import Sketch, Stroke, StrokeStyle, fit_mapping
@@ -140,7 +140,12 @@ def assemble_sketch(
     else:
         mapping = fit_mapping(bounds, canvas_size, margin, view_box, width_attr, height_attr)
     offset = np.array([mapping.offset_x, mapping.offset_y])
-    stroke_ctrl = [stroke_cubics(raw, mapping.scale) * mapping.scale + offset for raw in raws]
+    # pieces counted before any is built: a drawing over the limit is refused without the work
+    counts = [stroke_piece_counts(raw, mapping.scale) for raw in raws]
+    total = sum(int(count.sum()) for count in counts)
+    if total > MAX_SEGMENTS:
+        raise SVGError(f"{name} has {total} segments after splitting arcs (the limit is {MAX_SEGMENTS}); refused")
+    stroke_ctrl = [stroke_cubics(raw, mapping.scale, count) * mapping.scale + offset for raw, count in zip(raws, counts)]
     if max_segment_length is not None:
         estimate = sum(int(pieces_for_length(ctrl, max_segment_length).sum()) for ctrl in stroke_ctrl)
         if estimate > MAX_SEGMENTS:
@@ -176,24 +181,60 @@ def assemble_sketch(
         point_blocks.append(points)
         row_blocks.append(rows)
         base += points.shape[0]
+    _check_values(strokes, mapping, name)
     points = torch.from_numpy(np.concatenate(point_blocks)).to(torch.float32)
     segments = torch.from_numpy(np.concatenate(row_blocks)).to(torch.long)
+    if not torch.isfinite(points).all():
+        raise SVGError(f"{name}: its coordinates on the canvas overflow the float range (a viewBox far smaller than the drawing?)")
     return Sketch(points, segments, strokes, canvas_size, mapping, notes.messages(), source)
 
 
-def stroke_cubics(raw: RawStroke, units_to_px: float | None) -> np.ndarray:
+def _check_values(strokes: list[Stroke], mapping, name: str) -> None:
+    """Refuse (:class:`SVGError`) a sketch whose widths, opacities or mapping are not finite, once
+    every unit, transform and the canvas fit are applied (each was finite where it was read)."""
+    frame = [mapping.scale, mapping.offset_x, mapping.offset_y, *mapping.view_box]
+    if not (np.all(np.isfinite(frame)) and mapping.scale > 0):
+        raise SVGError(f"{name}: its frame on the canvas overflows the float range (an absurd viewBox or stroke width?)")
+    for stroke in strokes:
+        style = stroke.style
+        if not (np.isfinite([style.width, style.source_width, style.opacity]).all() and 0.0 <= style.opacity <= 1.0):
+            raise SVGError(f"{name}: <{stroke.element}> has a stroke width or opacity that is not a finite number once transformed")
+        if style.width > MAX_COORDINATE:
+            raise SVGError(
+                f"{name}: <{stroke.element}> has an absurd stroke width ({style.width:.3g} canvas px; the limit is {MAX_COORDINATE:.0e})"
+            )
+
+
+def stroke_piece_counts(raw: RawStroke, units_to_px: float | None) -> np.ndarray:
+    """``(n,)`` cubic pieces each segment of a stroke becomes (see :func:`stroke_cubics`): 1 for a
+    cubic, an arc's quarter turns (``units_to_px`` None) or enough pieces for :data:`ARC_TOLERANCE_PX`."""
+    counts = np.ones(len(raw.segments), np.int64)
+    arc_idx = [idx for idx, segment in enumerate(raw.segments) if isinstance(segment, EllipticalArc)]
+    arcs = [raw.segments[idx] for idx in arc_idx]
+    if units_to_px is None:
+        counts[arc_idx] = [quarter_pieces(arc.delta) for arc in arcs]
+    else:
+        counts[arc_idx] = arc_piece_counts(arcs, raw.matrix[:2, :2], units_to_px, ARC_TOLERANCE_PX)
+    return counts
+
+
+def stroke_cubics(raw: RawStroke, units_to_px: float | None, counts: np.ndarray | None = None) -> np.ndarray:
     """``(n, 4, 2)`` cubics of one stroke in root user units.
 
     Arcs are split into quarter turns when ``units_to_px`` is ``None`` (for the bounds), else into
-    enough pieces to stay within :data:`ARC_TOLERANCE_PX` once scaled by ``units_to_px``.
+    enough pieces to stay within :data:`ARC_TOLERANCE_PX` once scaled by ``units_to_px``;
+    ``counts`` (:func:`stroke_piece_counts`) when already known. All arcs of the stroke are
+    converted at once.
     """
     linear, shift = raw.matrix[:2, :2], raw.matrix[:2, 2]
-    pieces = []
-    for segment in raw.segments:
-        if isinstance(segment, EllipticalArc):
-            count = None if units_to_px is None else segment.pieces_needed(linear, units_to_px, ARC_TOLERANCE_PX)
-            pieces.append(segment.to_cubics(count))
-        else:
-            pieces.append(segment[None])
-    ctrl = np.concatenate(pieces)
-    return ctrl @ linear.T + shift
+    if counts is None:
+        counts = stroke_piece_counts(raw, units_to_px)
+    is_arc = np.array([isinstance(segment, EllipticalArc) for segment in raw.segments], bool)
+    row_is_arc = np.repeat(is_arc, counts)  # (rows,) pieces of arcs, in segment order
+    ctrl = np.empty((row_is_arc.shape[0], 4, 2))
+    if not is_arc.all():
+        ctrl[~row_is_arc] = np.stack([segment for segment in raw.segments if not isinstance(segment, EllipticalArc)])
+    if is_arc.any():
+        ctrl[row_is_arc] = arcs_to_cubics([segment for segment in raw.segments if isinstance(segment, EllipticalArc)], counts[is_arc])
+    with np.errstate(all="ignore"):  # overflow is refused by the caller
+        return ctrl @ linear.T + shift

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -19,14 +20,21 @@ def line_to_cubic(start: np.ndarray, end: np.ndarray) -> np.ndarray:
 
     Handles at 1/3 and 2/3 keep the parametrisation uniform (speed constant along the line).
     """
-    start, end = np.asarray(start, float), np.asarray(end, float)
-    return np.stack([start, start + (end - start) / 3.0, end - (end - start) / 3.0, end])
+    # plain floats: the reader builds one per line command, and this is 4x faster than array maths
+    x0, y0, x1, y1 = float(start[0]), float(start[1]), float(end[0]), float(end[1])
+    step_x, step_y = (x1 - x0) / 3.0, (y1 - y0) / 3.0
+    return np.array([[x0, y0], [x0 + step_x, y0 + step_y], [x1 - step_x, y1 - step_y], [x1, y1]])
 
 
 def quadratic_to_cubic(start: np.ndarray, control: np.ndarray, end: np.ndarray) -> np.ndarray:
     """Degree elevation of a quadratic Bézier (exact): ``(4, 2)``."""
     start, control, end = (np.asarray(v, float) for v in (start, control, end))
     return np.stack([start, start + 2.0 / 3.0 * (control - start), end + 2.0 / 3.0 * (control - end), end])
+
+
+def quarter_pieces(delta: float) -> int:
+    """The fewest cubic pieces of an arc turning ``delta`` rad: one per started quarter turn (at least 1)."""
+    return max(1, math.ceil(abs(delta) / QUARTER_TURN - 1e-9))
 
 
 def unit_arc_error(angle: float) -> float:
@@ -71,7 +79,7 @@ class EllipticalArc:
         most its largest singular value.
         """
         stretch = float(np.linalg.norm(linear @ self.ellipse_matrix(), ord=2)) * units_to_px
-        pieces = max(1, math.ceil(abs(self.delta) / QUARTER_TURN - 1e-9))
+        pieces = quarter_pieces(self.delta)
         while pieces < max_pieces and stretch * unit_arc_error(self.delta / pieces) > tolerance_px:
             pieces *= 2
         return pieces
@@ -79,7 +87,7 @@ class EllipticalArc:
     def to_cubics(self, pieces: int | None = None) -> np.ndarray:
         """``(n, 4, 2)`` cubic pieces of equal angle (default: one per started quarter turn)."""
         if pieces is None:
-            pieces = max(1, math.ceil(abs(self.delta) / QUARTER_TURN - 1e-9))
+            pieces = quarter_pieces(self.delta)
         angles = self.theta1 + self.delta * np.arange(pieces + 1) / pieces
         step = self.delta / pieces
         handle = 4.0 / 3.0 * math.tan(step / 4.0)
@@ -102,6 +110,78 @@ class EllipticalArc:
         return unit @ self.ellipse_matrix().T + np.asarray(self.center)
 
 
+def _arc_arrays(arcs: Sequence[EllipticalArc]) -> tuple[np.ndarray, ...]:
+    """Fields of ``A`` arcs as arrays: ellipse matrices ``(A, 2, 2)``, centres, starts, ends ``(A, 2)``, theta1, delta ``(A,)``."""
+    rotation = np.array([arc.rotation for arc in arcs], float)
+    radii = np.array([arc.radii for arc in arcs], float).reshape(-1, 2)
+    cos_r, sin_r = np.cos(rotation), np.sin(rotation)
+    matrices = np.stack([np.stack([cos_r, -sin_r], -1), np.stack([sin_r, cos_r], -1)], -2) * radii[:, None, :]
+    centres = np.array([arc.center for arc in arcs], float).reshape(-1, 2)
+    starts = np.array([arc.start for arc in arcs], float).reshape(-1, 2)
+    ends = np.array([arc.end for arc in arcs], float).reshape(-1, 2)
+    theta1 = np.array([arc.theta1 for arc in arcs], float)
+    delta = np.array([arc.delta for arc in arcs], float)
+    return matrices, centres, starts, ends, theta1, delta
+
+
+def arc_piece_counts(
+    arcs: Sequence[EllipticalArc], linear: np.ndarray, units_to_px: float, tolerance_px: float, max_pieces: int = 4096
+) -> np.ndarray:
+    """:meth:`EllipticalArc.pieces_needed` of ``A`` arcs at once: ``(A,)`` int64 piece counts.
+
+    ``linear``: ``(2, 2)`` map from the arcs' coordinates to source units; ``units_to_px``: canvas
+    px per source unit.
+    """
+    if not arcs:
+        return np.zeros(0, np.int64)
+    matrices, _, _, _, _, delta = _arc_arrays(arcs)
+    pieces = np.maximum(1, np.ceil(np.abs(delta) / QUARTER_TURN - 1e-9)).astype(np.int64)
+    with np.errstate(all="ignore"):  # an arc beyond the float range gets max_pieces; its coordinates are refused later
+        stretch = np.linalg.norm(linear @ matrices, ord=2, axis=(-2, -1)) * units_to_px
+        while True:
+            quarter = np.abs(delta / pieces) / 4.0
+            error = 2.0 * np.sin(quarter) ** 6 / (27.0 * np.cos(quarter) ** 2)
+            more = (pieces < max_pieces) & (stretch * error > tolerance_px)
+            if not more.any():
+                return pieces
+            pieces = np.where(more, pieces * 2, pieces)
+
+
+def arcs_to_cubics(arcs: Sequence[EllipticalArc], pieces: np.ndarray) -> np.ndarray:
+    """:meth:`EllipticalArc.to_cubics` of ``A`` arcs at once: ``(sum(pieces), 4, 2)``, arc after arc.
+
+    ``pieces``: ``(A,)`` pieces of equal angle per arc. Each arc's first and last points are its
+    exact ``start`` and ``end``.
+    """
+    pieces = np.asarray(pieces, np.int64)
+    if not arcs:
+        return np.zeros((0, 4, 2))
+    matrices, centres, starts, ends, theta1, delta = _arc_arrays(arcs)
+    owner = np.repeat(np.arange(len(arcs)), pieces)  # (M,) the arc of every piece
+    first = np.cumsum(pieces) - pieces  # (A,) index of each arc's first piece
+    within = np.arange(owner.shape[0]) - first[owner]
+    count, turn, start_angle = pieces[owner], delta[owner], theta1[owner]
+    angle0 = start_angle + turn * within / count
+    angle1 = start_angle + turn * (within + 1) / count
+    handle = (4.0 / 3.0 * np.tan(turn / count / 4.0))[:, None]
+    point0 = np.stack([np.cos(angle0), np.sin(angle0)], -1)
+    point1 = np.stack([np.cos(angle1), np.sin(angle1)], -1)
+    tangent0 = np.stack([-point0[:, 1], point0[:, 0]], -1)
+    tangent1 = np.stack([-point1[:, 1], point1[:, 0]], -1)
+    unit = np.stack([point0, point0 + handle * tangent0, point1 - handle * tangent1, point1], 1)  # (M, 4, 2)
+    with np.errstate(all="ignore"):  # an ellipse beyond the float range gives inf, which the reader refuses
+        ctrl = np.einsum("mkj,mij->mki", unit, matrices[owner]) + centres[owner][:, None, :]
+    ctrl[first, 0] = starts
+    ctrl[first + pieces - 1, 3] = ends
+    return ctrl
+
+
+ARC_FLAT_RATIO = 2e-6
+"""A small arc whose half chord is below this fraction of its radii is drawn as its chord: its
+sagitta is under 1e-6 of the chord, and its centre would lie so far away that points computed
+from it lose the chord to rounding."""
+
+
 def arc_from_endpoints(
     start: np.ndarray,
     end: np.ndarray,
@@ -110,43 +190,72 @@ def arc_from_endpoints(
     rotation_deg: float,
     large_arc: bool,
     sweep: bool,
-) -> EllipticalArc | None:
-    """SVG endpoint arc parameters -> :class:`EllipticalArc` (F.6.5 and F.6.6 out-of-range radii).
+) -> EllipticalArc | np.ndarray | None:
+    """SVG endpoint arc parameters -> :class:`EllipticalArc` (F.6.5, F.6.6 out-of-range radii).
 
-    Returns ``None`` when ``start == end`` (the SVG spec omits such an arc). Zero radii must be
-    handled by the caller (they mean a straight line).
+    Returns ``None`` when ``start == end`` (the SVG spec omits such an arc) and a straight line
+    (a ``(4, 2)`` cubic, :func:`line_to_cubic`) when the arc is one: zero radii (F.6.2), radii so
+    out of proportion to each other that no float ellipse has them, or a small arc of radii far
+    larger than its chord (:data:`ARC_FLAT_RATIO`). Radii too small to reach the end point are
+    scaled up (F.6.6.3), however small. Any finite input gives finite angles and a finite centre
+    or radii unless the result itself lies beyond the float range (then ``inf``, which the caller
+    refuses); nothing raises.
+
+    The centre is solved on the unit circle the ellipse maps to (coordinates divided by the radii,
+    then normalised by the half chord), so neither tiny nor huge radii overflow a square.
     """
     x1, y1 = float(start[0]), float(start[1])
     x2, y2 = float(end[0]), float(end[1])
     if x1 == x2 and y1 == y2:
         return None
-    rx, ry = abs(radius_x), abs(radius_y)
-    phi = math.radians(rotation_deg % 360.0)
+    rx, ry = abs(float(radius_x)), abs(float(radius_y))
+
+    def line() -> np.ndarray:
+        return line_to_cubic(np.array([x1, y1]), np.array([x2, y2]))
+
+    if not (rx > 0.0 and ry > 0.0 and math.isfinite(rx) and math.isfinite(ry)):
+        return line()
+    aspect = rx / ry  # inf or 0 when the radii differ by more than the float range
+    if not (aspect > 0.0 and math.isfinite(aspect)):
+        return line()
+    phi = math.radians(float(rotation_deg) % 360.0)
     cos_p, sin_p = math.cos(phi), math.sin(phi)
-    dx, dy = (x1 - x2) / 2.0, (y1 - y2) / 2.0
-    x1p = cos_p * dx + sin_p * dy
-    y1p = -sin_p * dx + cos_p * dy
-    # F.6.6: radii too small to reach the end point are scaled up uniformly.
-    lam = (x1p / rx) ** 2 + (y1p / ry) ** 2
-    if lam > 1.0:
-        scale = math.sqrt(lam)
-        rx, ry = rx * scale, ry * scale
-    num = rx * rx * ry * ry - rx * rx * y1p * y1p - ry * ry * x1p * x1p
-    den = rx * rx * y1p * y1p + ry * ry * x1p * x1p
-    coef = math.sqrt(max(0.0, num / den)) if den > 0 else 0.0
+    dx, dy = x1 / 2.0 - x2 / 2.0, y1 / 2.0 - y2 / 2.0  # the half chord (halved first: no overflow)
+    half_chord = math.hypot(dx, dy)
+    if not (half_chord > 0.0 and math.isfinite(half_chord)):  # closer than floats resolve, or farther than they reach
+        return line()
+    # The half chord in the ellipse's axes, as a unit vector (ux, uy) times its length.
+    ux = (cos_p * dx + sin_p * dy) / half_chord
+    uy = (-sin_p * dx + cos_p * dy) / half_chord
+    # On the unit circle (coordinates / radii) the half chord points along (ux, uy * aspect) and is
+    # root_lam long: F.6.6's Lambda is root_lam squared. Products, not powers: they give inf, not OverflowError.
+    direction = math.hypot(ux, uy * aspect)
+    dir_x, dir_y = ux / direction, uy * aspect / direction
+    root_lam = half_chord / rx * direction
+    if root_lam >= 1.0:
+        # F.6.6: radii too small to reach the end point are scaled up until they just do (the
+        # scaled radii in a form that neither overflows nor divides by a tiny radius).
+        rx, ry = half_chord * direction, half_chord * (direction / aspect)  # inf only if the ellipse itself is beyond floats
+        root_lam, centre_dist = 1.0, 0.0
+    else:
+        if root_lam < ARC_FLAT_RATIO and not large_arc:
+            return line()
+        centre_dist = math.sqrt((1.0 - root_lam) * (1.0 + root_lam))
     if large_arc == sweep:
-        coef = -coef
-    cxp = coef * rx * y1p / ry
-    cyp = -coef * ry * x1p / rx
-    cx = cos_p * cxp - sin_p * cyp + (x1 + x2) / 2.0
-    cy = sin_p * cxp + cos_p * cyp + (y1 + y2) / 2.0
-    theta1 = math.atan2((y1p - cyp) / ry, (x1p - cxp) / rx)
-    theta2 = math.atan2((-y1p - cyp) / ry, (-x1p - cxp) / rx)
+        centre_dist = -centre_dist
+    # Unit-circle coordinates relative to the chord's midpoint: end points ±p, centre c.
+    px, py = root_lam * dir_x, root_lam * dir_y
+    cx_u, cy_u = centre_dist * dir_y, -centre_dist * dir_x
+    theta1 = math.atan2(py - cy_u, px - cx_u)
+    theta2 = math.atan2(-py - cy_u, -px - cx_u)
     delta = (theta2 - theta1) % (2.0 * math.pi)
     if not sweep:
         delta -= 2.0 * math.pi
     if abs(delta) < 1e-15:  # numerically coincident angles of distinct points: a full turn is not meant
         delta = 0.0
+    cxp, cyp = (rx * cx_u, ry * cy_u) if centre_dist else (0.0, 0.0)  # not inf * 0 for radii beyond the float range
+    cx = cos_p * cxp - sin_p * cyp + (x1 / 2.0 + x2 / 2.0)
+    cy = sin_p * cxp + cos_p * cyp + (y1 / 2.0 + y2 / 2.0)
     return EllipticalArc((cx, cy), (rx, ry), phi, theta1, delta, (x1, y1), (x2, y2))
 
 
@@ -179,7 +288,7 @@ def cubic_bounds(ctrl: np.ndarray) -> tuple[float, float, float, float]:
     a = p3 - 3.0 * p2 + 3.0 * p1 - p0  # derivative / 3 = a t^2 + b t + c
     b = 2.0 * (p2 - 2.0 * p1 + p0)
     c = p1 - p0
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(all="ignore"):  # a root that overflows or is undefined is not finite: dropped below
         disc = np.sqrt(np.maximum(b * b - 4.0 * a * c, 0.0))
         quad = np.abs(a) > 1e-12 * (np.abs(b) + np.abs(c) + 1e-300)
         r1 = np.where(quad, (-b + disc) / (2.0 * a), -c / b)

@@ -63,11 +63,13 @@ def parse_svg_root(data: bytes, name: str = "the SVG") -> Element:
 
     Entity declarations are allowed only in the small, flat form editors write (Illustrator
     declares namespaces as entities); entities that reference other entities, parameter and
-    external entities are refused as expansion bombs.
+    external entities are refused as expansion bombs. Every error of the XML layer (malformed
+    XML, an encoding declaration naming an unknown or unsupported codec, undecodable bytes, too
+    deep nesting) is an :class:`SVGError`.
     """
     _check_text_like(data, name)
     import defusedxml.ElementTree as safe_tree
-    from defusedxml import DTDForbidden, EntitiesForbidden, ExternalReferenceForbidden
+    from defusedxml import DefusedXmlException, DTDForbidden, EntitiesForbidden, ExternalReferenceForbidden
 
     def parse(allow_entities: bool) -> Element:
         return safe_tree.fromstring(data, forbid_dtd=False, forbid_entities=not allow_entities, forbid_external=True)
@@ -89,11 +91,33 @@ def parse_svg_root(data: bytes, name: str = "the SVG") -> Element:
         raise SVGError(f"{name} is not well-formed XML ({message})") from None
     except RecursionError:
         raise SVGError(f"{name} nests elements too deeply to read") from None
+    except (LookupError, ValueError) as exc:
+        # An unknown codec name (LookupError), one the XML parser cannot stream (ValueError: utf-7,
+        # utf-32, ...), undecodable bytes (UnicodeError, a ValueError).
+        declared = _declared_encoding(data)
+        what = f"its encoding {declared!r}" if declared else "it"
+        raise SVGError(f"{name}: {what} cannot be read ({_first_line(exc)}); save it as UTF-8") from None
+    except DefusedXmlException as exc:
+        raise SVGError(f"{name}: refused unsafe XML ({_first_line(exc)})") from None
     namespace, local = split_tag(root.tag)
     if local != "svg" or namespace not in ("", SVG_NAMESPACE):
         shown = local if not namespace else f"{local} in namespace {namespace}"
         raise SVGError(f"{name} is XML but not SVG (the root element is <{shown}>, not <svg>)")
     return root
+
+
+_ENCODING_RE = re.compile(rb"^\s*<\?xml[^>]*?encoding\s*=\s*[\"']([^\"']{0,40})[\"']")
+
+
+def _declared_encoding(data: bytes) -> str | None:
+    """The ``encoding`` of the XML declaration, if the file starts with one (for messages)."""
+    match = _ENCODING_RE.match(data[:200].lstrip(b"\xef\xbb\xbf"))
+    return match.group(1).decode("ascii", "replace") if match else None
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0][:120] if text else exc.__class__.__name__
 
 
 def _gunzip(data: bytes, name: str) -> bytes:

@@ -16,6 +16,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from ..errors import SVGError
 from .assemble import FILL_OUTLINE_WIDTH_PX
 from .pathdata import Subpath
 from .shapes import encloses_area
@@ -59,6 +60,7 @@ def paint_shape(
     ``resolve_url(id)``: a paint server's colour; ``root_width_scale()``: viewport px per root
     user unit (``sqrt|det|`` of the root's viewBox scale; asked for non-scaling strokes only).
     None: not drawn (hidden, no paint, transparent, degenerate transform), with the reason in the notes.
+    Raises :class:`SVGError` when the transform or the stroke width overflows the float range.
     """
     notes: list[str] = []
     if style["visibility"].strip() in ("hidden", "collapse"):
@@ -79,16 +81,22 @@ def paint_shape(
     fill_alpha = parse_opacity(style["fill-opacity"], 1.0) * (fill.alpha if fill else 0.0)
     has_stroke = stroke is not None and stroke_width > 0
     has_fill = fill is not None and fill_alpha > 0 and tag != "line"
-    area_scale = abs(float(np.linalg.det(matrix[:2, :2])))
+    with np.errstate(all="ignore"):  # an overflowing determinant is refused below, not warned about
+        area_scale = abs(float(np.linalg.det(matrix[:2, :2])))
     if not area_scale > 1e-300:
         notes.append(f"skipped <{tag}> with a degenerate (zero-scale) transform")
         return None, notes
+    if not math.isfinite(area_scale):
+        raise SVGError("its transform scales it beyond the float range")
     if has_stroke:
         color, alpha = stroke.color, stroke_alpha * opacity
         if style["vector-effect"].strip() == "non-scaling-stroke":
-            source_width = stroke_width / root_width_scale()
+            root_scale = root_width_scale()
+            source_width = stroke_width / root_scale if root_scale > 0 else math.inf
         else:
             source_width = stroke_width * math.sqrt(area_scale)
+        if not math.isfinite(source_width):
+            raise SVGError(f"its stroke-width {style['stroke-width'][:30]!r} is too large to represent once transformed")
         linecap = style["stroke-linecap"].strip()
         linecap = linecap if linecap in LINECAPS else "butt"
         linejoin = LINEJOINS.get(style["stroke-linejoin"].strip(), "miter")

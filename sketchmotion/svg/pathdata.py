@@ -20,7 +20,7 @@ from typing import Union
 import numpy as np
 
 from ..errors import SVGError
-from .curves import EllipticalArc, arc_from_endpoints, line_to_cubic, quadratic_to_cubic
+from .curves import EllipticalArc, arc_from_endpoints, line_to_cubic, quadratic_to_cubic, quarter_pieces
 
 Primitive = Union[np.ndarray, EllipticalArc]
 """A ``(4, 2)`` float64 cubic or an :class:`EllipticalArc`, in local user units."""
@@ -29,6 +29,7 @@ _COMMANDS = "MmZzLlHhVvCcSsQqTtAa"
 _ARG_COUNTS = {"M": 2, "L": 2, "H": 1, "V": 1, "C": 6, "S": 4, "Q": 4, "T": 2, "A": 7, "Z": 0}
 _NUMBER_RE = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 _SEPARATOR_RE = re.compile(r"[\s,]*")
+_SEPARATED_NUMBER_RE = re.compile(r"[\s,]*(" + _NUMBER_RE.pattern + ")")
 _SPACE_RE = re.compile(r"\s*")
 _NON_FINITE_RE = re.compile(r"nan|inf", re.IGNORECASE)
 
@@ -70,14 +71,14 @@ class _Scanner:
         return self.text[self.pos] if self.pos < len(self.text) else ""
 
     def number(self) -> float:
-        self.skip()
-        match = _NUMBER_RE.match(self.text, self.pos)
+        match = _SEPARATED_NUMBER_RE.match(self.text, self.pos)  # separators and the number in one match
         if match is None:
+            self.skip()
             raise ValueError(f"expected a number at character {self.pos}")
         self.pos = match.end()
-        value = float(match.group())
+        value = float(match.group(1))
         if not math.isfinite(value):
-            raise SVGError(f"path data has a number too large to represent ({match.group()}: infinite)")
+            raise SVGError(f"path data has a number too large to represent ({match.group(1)}: infinite)")
         return value
 
     def flag(self) -> bool:
@@ -100,9 +101,17 @@ def parse_path_data(data: str, max_segments: int | None = None) -> list[Subpath]
     """Parse a ``d`` attribute into subpaths (lines and quadratics already exact cubics).
 
     Raises:
-        SVGError: NaN/infinite numbers, or more than ``max_segments`` segments.
+        SVGError: NaN/infinite numbers, also where finite ones overflow (a relative move or a
+            reflected handle beyond the float range), or more than ``max_segments`` segments (an
+            arc counts as the cubics it needs at least, one per started quarter turn), as soon as
+            it is exceeded.
         PathDataError: malformed data; ``.subpaths`` holds what was parsed before the error.
     """
+    with np.errstate(all="ignore"):  # coordinates that overflow are refused by _check_finite, not warned about
+        return _parse_path_data(data, max_segments)
+
+
+def _parse_path_data(data: str, max_segments: int | None) -> list[Subpath]:
     if _NON_FINITE_RE.search(data):
         raise SVGError("path data contains NaN or infinite coordinates")
     scanner = _Scanner(data)
@@ -126,7 +135,9 @@ def parse_path_data(data: str, max_segments: int | None = None) -> list[Subpath]
         if current is None:  # drawing after Z starts a new subpath at the closed one's start
             current = Subpath(pos.copy())
         current.segments.append(segment)
-        count += 1
+        # an arc becomes at least one cubic per started quarter turn: counted now, so that the
+        # limit refuses a huge path while it is read rather than after all of it is split
+        count += quarter_pieces(segment.delta) if isinstance(segment, EllipticalArc) else 1
         if max_segments is not None and count > max_segments:
             raise SVGError(f"path data has more than {max_segments} segments")
 
@@ -210,14 +221,12 @@ def parse_path_data(data: str, max_segments: int | None = None) -> list[Subpath]
             elif upper == "A":
                 rx, ry, rotation, large, sweep = args[:5]
                 end = base + np.array(args[5:7])
-                if rx == 0.0 or ry == 0.0:  # zero radius: a straight line (SVG F.6.2)
-                    add(line_to_cubic(pos, end))
-                else:
-                    arc = arc_from_endpoints(pos, end, rx, ry, rotation, bool(large), bool(sweep))
-                    if arc is not None:
-                        add(arc)
-                    elif current is None:
-                        current = Subpath(pos.copy())
+                # an arc, or its chord for zero or degenerate radii (SVG F.6.2, F.6.6); None: start == end
+                segment = arc_from_endpoints(pos, end, rx, ry, rotation, bool(large), bool(sweep))
+                if segment is not None:
+                    add(segment)
+                elif current is None:
+                    current = Subpath(pos.copy())
             last_cubic_handle = last_quad_handle = None
             pos = end
     except ValueError as exc:

@@ -63,6 +63,7 @@ from .assemble import (
     RawStroke,
     assemble_sketch,
 )
+from .curves import EllipticalArc, quarter_pieces
 from .document import MAX_FILE_BYTES, parse_svg_root, read_svg_bytes, split_tag
 from .painting import paint_shape
 from .shapes import MAX_SEGMENTS, SHAPE_TAGS, check_finite_text, read_length, shape_geometry, translate, viewbox_transform
@@ -89,6 +90,7 @@ __all__ = [
     "MAX_DEPTH",
     "MAX_ELEMENT_VISITS",
     "MAX_SEGMENTS",
+    "MAX_STYLE_WORK",
     "load_sketch",
     "sketch_from_svg",
     "viewbox_transform",
@@ -101,6 +103,8 @@ MAX_DEPTH = 200
 """Element nesting (``<use>`` included) deeper than this is refused."""
 MAX_ELEMENT_VISITS = 1_000_000
 """Element visits (``<use>`` instances count again) beyond this are refused (``<use>`` bombs)."""
+MAX_STYLE_WORK = 20_000_000
+"""Elements times CSS selector compounds beyond this are refused (matching is linear in both)."""
 DEFAULT_VIEWPORT = (300.0, 150.0)
 """Viewport (px) a browser gives an SVG with neither viewBox nor size; used for ``%`` lengths only."""
 
@@ -252,6 +256,12 @@ class _DocumentReader:
                     self.referenced.add(reference)
             elif local == "style" and (parent.get("type") or "text/css").lower() == "text/css":
                 self.sheet.add("".join(parent.itertext()))
+        style_work = (len(self.parents) + 1) * self.sheet.compound_count
+        if style_work > MAX_STYLE_WORK:
+            raise SVGError(
+                f"{name}: matching its <style> CSS ({self.sheet.compound_count} selector compounds) against "
+                f"{len(self.parents) + 1} elements is too much work (the limit is {MAX_STYLE_WORK:.0e} checks); refused"
+            )
         for selector in dict.fromkeys(self.sheet.unsupported):
             self.note(f"CSS rule {selector[:60]!r} is not supported and was ignored")
         self.view_box: tuple[float, float, float, float] | None = None
@@ -261,6 +271,11 @@ class _DocumentReader:
     # ---------------------------------------------------------------- small helpers
     def note(self, message: str) -> None:
         self.notes.add(message)
+
+    def located(self, exc: SVGError, label: str) -> SVGError:
+        """``exc`` with the document and element named in front, unless it names them already."""
+        message = str(exc)
+        return SVGError(message if message.startswith(self.name) else f"{self.name}: <{label}>: {message}")
 
     def referenced_element(self, element: Element) -> Element | None:
         """The element of this document that ``element``'s ``href="#id"`` names, if any."""
@@ -297,11 +312,18 @@ class _DocumentReader:
             warnings.simplefilter("always")
             matrix = parse_transform(text)
         for warning in caught:
-            self.note(f"ignored part of a transform: {str(warning.message)[:80]}")
-        return np.asarray(matrix, dtype=float)
+            if not issubclass(warning.category, RuntimeWarning):  # numpy's overflow warnings: refused below
+                self.note(f"ignored part of a transform: {str(warning.message)[:80]}")
+        matrix = np.asarray(matrix, dtype=float)
+        if matrix.shape != (3, 3) or not np.all(np.isfinite(matrix)):
+            raise SVGError(f"{self.name}: the transform of <{self.local(element)}> overflows the float range")
+        return matrix
 
     def length(self, element: Element, attribute: str, reference: float, default: float = 0.0) -> float:
-        value, note = read_length(element.get(attribute), attribute, reference, default, self.local(element))
+        try:
+            value, note = read_length(element.get(attribute), attribute, reference, default, self.local(element))
+        except SVGError as exc:
+            raise self.located(exc, f"{_label(element, self.local(element) or '?')} {attribute}") from None
         if note:
             self.note(note)
         return value
@@ -423,7 +445,7 @@ class _DocumentReader:
             self.note(f"skipped <{tag}> hidden by display:none")
             return
         self.note_ignored_effects(element, style)
-        matrix = context.matrix @ self.transform(element)
+        matrix = _compose(context.matrix, self.transform(element), self.name, tag)
         inner = _Context(
             matrix, style, context.opacity * _opacity(style), context.viewport, context.depth + 1, context.use_chain,
             context.group, context.group_fixed,
@@ -489,11 +511,11 @@ class _DocumentReader:
         if width <= 0 or height <= 0:
             self.note("skipped a nested <svg> of zero size")
             return
-        matrix = context.matrix @ translate(x, y)
+        matrix = _compose(context.matrix, translate(x, y), self.name, "svg")
         view_box = self.parse_view_box(element)
         viewport = (width, height)
         if view_box is not None:
-            matrix = matrix @ viewbox_transform(view_box, width, height, element.get("preserveAspectRatio"))
+            matrix = _compose(matrix, viewbox_transform(view_box, width, height, element.get("preserveAspectRatio")), self.name, "svg")
             viewport = (view_box[2], view_box[3])
         inner = replace(context, matrix=matrix, viewport=viewport)
         for child in element:
@@ -517,7 +539,7 @@ class _DocumentReader:
         width_ref, height_ref = context.viewport
         x = self.length(element, "x", width_ref)
         y = self.length(element, "y", height_ref)
-        matrix = context.matrix @ translate(x, y)
+        matrix = _compose(context.matrix, translate(x, y), self.name, "use")
         chain = context.use_chain + (id(target),)
         context = replace(context, group_fixed=True)  # what a <use> draws belongs to the <use>'s object
         target_tag = self.local(target)
@@ -531,9 +553,9 @@ class _DocumentReader:
             view_box = self.parse_view_box(target)
             viewport = context.viewport
             if view_box is not None and width > 0 and height > 0:
-                matrix = matrix @ viewbox_transform(view_box, width, height, target.get("preserveAspectRatio"))
+                matrix = _compose(matrix, viewbox_transform(view_box, width, height, target.get("preserveAspectRatio")), self.name, "symbol")
                 viewport = (view_box[2], view_box[3])
-            matrix = matrix @ self.transform(target)
+            matrix = _compose(matrix, self.transform(target), self.name, "symbol")
             inner = _Context(matrix, style, context.opacity * _opacity(style), viewport, context.depth + 1, chain, context.group, True)
             for child in target:
                 self.visit(child, inner)
@@ -544,23 +566,30 @@ class _DocumentReader:
     def draw_shape(self, element: Element, tag: str, context: _Context) -> None:
         style = context.style
         label = _label(element, tag)
-        geometry = shape_geometry(
-            tag, element.attrib, context.viewport, label=label, document=self.name, budget=MAX_SEGMENTS - self.segment_count
-        )
+        try:
+            geometry = shape_geometry(
+                tag, element.attrib, context.viewport, label=label, document=self.name, budget=MAX_SEGMENTS - self.segment_count
+            )
+        except SVGError as exc:
+            raise self.located(exc, label) from None
         for note in geometry.notes:
             self.note(note)
         subpaths = [sub for sub in geometry.subpaths if sub.segments]
         if not subpaths:
             return
-        painting, notes = paint_shape(
-            tag, style, subpaths, context.viewport, context.matrix, context.opacity, self.paint_server, self.root_width_scale
-        )
+        try:
+            painting, notes = paint_shape(
+                tag, style, subpaths, context.viewport, context.matrix, context.opacity, self.paint_server, self.root_width_scale
+            )
+        except SVGError as exc:
+            raise self.located(exc, label) from None
         for note in notes:
             self.note(note)
         if painting is None:
             return
         for subpath_idx, subpath in enumerate(painting.subpaths):
-            self.segment_count += len(subpath.segments)
+            # arcs count their quarter turns, as the path data parser counts them against the budget
+            self.segment_count += sum(quarter_pieces(seg.delta) if isinstance(seg, EllipticalArc) else 1 for seg in subpath.segments)
             if self.segment_count > MAX_SEGMENTS:
                 raise SVGError(f"{self.name} has more than {MAX_SEGMENTS} segments; refused")
             self.raws.append(
@@ -606,6 +635,15 @@ def _object_name(element: Element) -> str | None:
 def _label(element: Element, tag: str) -> str:
     ident = element.get("id")
     return f"{tag}#{ident}" if ident else tag
+
+
+def _compose(outer: np.ndarray, inner: np.ndarray, name: str, tag: str) -> np.ndarray:
+    """``outer @ inner`` (``(3, 3)``), refused (:class:`SVGError`) once nested transforms overflow the float range."""
+    with np.errstate(all="ignore"):
+        matrix = outer @ inner
+    if not np.all(np.isfinite(matrix)):
+        raise SVGError(f"{name}: the transforms down to <{tag}> overflow the float range")
+    return matrix
 
 
 def _opacity(style: dict[str, str]) -> float:

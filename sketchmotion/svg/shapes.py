@@ -216,6 +216,12 @@ def encloses_area(subpath: Subpath) -> bool:
     for segment in subpath.segments:
         points.append(segment.to_cubics().reshape(-1, 2) if isinstance(segment, EllipticalArc) else segment)
     cloud = np.concatenate(points)
+    extent = float(np.abs(cloud).max())
+    if not math.isfinite(extent):
+        return True  # drawn, so that assembling refuses the overflowing coordinates
+    if extent == 0.0:
+        return False
+    cloud = cloud / extent  # relative: the mean of coordinates near the float limit would overflow
     cloud = cloud - cloud.mean(axis=0)
     singular = np.linalg.svd(cloud, compute_uv=False)
     return bool(singular.shape[0] > 1 and singular[1] > 1e-9 * max(singular[0], 1e-300))

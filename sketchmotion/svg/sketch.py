@@ -194,6 +194,8 @@ class Sketch:
             raise SVGError("the sketch has no drawable strokes")
         if not torch.isfinite(self.points).all():
             raise SVGError("the sketch has NaN or infinite coordinates")
+        if not all(math.isfinite(s.style.width) and math.isfinite(s.style.opacity) for s in self.strokes):
+            raise SVGError("the sketch has NaN or infinite stroke widths or opacities")
         if int(self.segments.min()) < 0 or int(self.segments.max()) >= self.points.shape[0]:
             raise SVGError("segment indices out of range")
         covered = sum(s.segment_count for s in self.strokes)

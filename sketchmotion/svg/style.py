@@ -4,11 +4,13 @@ Only what decides how a stroke is drawn is resolved: paint, widths, opacities, c
 visibility and display. CSS support covers what editors and generators write: type, class and
 id selectors, compounds of them (``path.a#b``), ``*``, descendant and child combinators, selector
 lists, ``!important``. Rules with other selectors (attributes, pseudo-classes) are ignored and
-reported.
+reported. Matching is linear in the document and the selectors (each element's state comes from
+its parent's, see :meth:`StyleSheet.matching`): no backtracking, whatever the nesting.
 """
 
 from __future__ import annotations
 
+import colorsys
 import math
 import re
 from dataclasses import dataclass
@@ -67,7 +69,8 @@ def parse_length(text: str | None, reference: float = 100.0, default: float | No
     """A length with optional unit -> user units (CSS px). ``%`` is relative to ``reference``.
 
     Units: none, px, mm, cm, in, pt, pc, Q, em (16 px), ex (8 px), %. Raises ``ValueError`` for an
-    unreadable value (unless ``default`` is given) and :class:`SVGError` for NaN/inf.
+    unreadable value (unless ``default`` is given) and :class:`SVGError` for NaN/inf, also when
+    only the unit makes it infinite (``1e308pc``).
     """
     if text is None or not str(text).strip():
         if default is None:
@@ -82,19 +85,22 @@ def parse_length(text: str | None, reference: float = 100.0, default: float | No
             raise ValueError(f"unreadable length {text!r}")
         return default
     value, unit = float(match.group(1)), match.group(2).lower()
-    if not math.isfinite(value):
-        raise SVGError(f"length {text.strip()!r} is too large to represent")
     if unit == "%":
-        return value * reference / 100.0
-    if unit == "em":
-        return value * FONT_SIZE_PX
-    if unit == "ex":
-        return value * FONT_SIZE_PX / 2.0
-    if unit not in UNITS_PX:
-        if default is None:
-            raise ValueError(f"unknown unit {unit!r} in {text!r}")
+        pixels = value * reference / 100.0
+    elif unit == "em":
+        pixels = value * FONT_SIZE_PX
+    elif unit == "ex":
+        pixels = value * FONT_SIZE_PX / 2.0
+    elif unit in UNITS_PX:
+        pixels = value * UNITS_PX[unit]
+    elif default is None:
+        raise ValueError(f"unknown unit {unit!r} in {text!r}")
+    else:
         return default
-    return value * UNITS_PX[unit]
+    # checked after the unit: 1e308pc is a float, but not in px
+    if not math.isfinite(pixels):
+        raise SVGError(f"length {text.strip()[:40]!r} is too large to represent")
+    return pixels
 
 
 def is_absolute_length(text: str | None) -> bool:
@@ -126,17 +132,34 @@ class Paint:
     alpha: float = 1.0
 
 
+def _finite(text: str) -> float:
+    """``float(text)``, with ``ValueError`` for NaN and infinities too (``min``/``max`` would keep a NaN)."""
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"non-finite colour component {text!r}")
+    return value
+
+
 def _channel(text: str) -> float:
     text = text.strip()
     if text.endswith("%"):
-        return min(max(float(text[:-1]) * 2.55, 0.0), 255.0)
-    return min(max(float(text), 0.0), 255.0)
+        return min(max(_finite(text[:-1]) * 2.55, 0.0), 255.0)
+    return min(max(_finite(text), 0.0), 255.0)
 
 
 def _alpha(text: str) -> float:
     text = text.strip()
-    value = float(text[:-1]) / 100.0 if text.endswith("%") else float(text)
+    value = _finite(text[:-1]) / 100.0 if text.endswith("%") else _finite(text)
     return min(max(value, 0.0), 1.0)
+
+
+def _hsl_channels(parts: Sequence[str]) -> list[float]:
+    """``hsl()`` hue (degrees, any sign, optional ``deg``), saturation and lightness (``%``, clamped
+    as CSS does) -> three channels in [0, 255]."""
+    hue_text = parts[0].strip().lower()
+    hue = _finite(hue_text[:-3] if hue_text.endswith("deg") else hue_text) % 360.0
+    saturation, lightness = (min(max(_finite(p.strip().rstrip("%")) / 100.0, 0.0), 1.0) for p in parts[1:3])
+    return [255.0 * channel for channel in colorsys.hls_to_rgb(hue / 360.0, lightness, saturation)]
 
 
 def clamp01(value: float) -> float:
@@ -182,13 +205,7 @@ def parse_color(text: str) -> Paint:
         if len(parts) not in (3, 4):
             raise ValueError(f"unreadable colour {text!r}")
         alpha = _alpha(parts[3]) if len(parts) == 4 else 1.0
-        if kind.startswith("rgb"):
-            rgb = [_channel(p) for p in parts[:3]]
-        else:
-            from PIL import ImageColor
-
-            hsl = f"hsl({parts[0].rstrip('deg')},{parts[1]},{parts[2]})"
-            rgb = list(ImageColor.getrgb(hsl)[:3])
+        rgb = [_channel(p) for p in parts[:3]] if kind.startswith("rgb") else _hsl_channels(parts[:3])
         return Paint("#" + "".join(f"{int(round(c)):02x}" for c in rgb), alpha)
     from PIL import ImageColor
 
@@ -250,6 +267,11 @@ def parse_declarations(text: str) -> list[tuple[str, str, bool]]:
     return out
 
 
+MAX_SELECTOR_COMPOUNDS = 32
+"""A selector of more compounds than this (``a b c …``) is ignored and reported: real ones are short."""
+MAX_CSS_RULES = 10_000
+"""More selectors than this in a document's ``<style>`` CSS are refused."""
+
 _COMPOUND_RE = re.compile(r"^(\*|[A-Za-z_][\w-]*)?((?:[.#][A-Za-z_\-][\w-]*)*)$")
 
 
@@ -283,8 +305,8 @@ class Rule:
 
 def _parse_selector(text: str) -> tuple[tuple[tuple[_Compound, str], ...], tuple[int, int, int]] | None:
     tokens = re.findall(r">|[^\s>]+", text.strip())
-    if not tokens:
-        return None
+    if not tokens or tokens[0] == ">" or tokens[-1] == ">" or any(a == b == ">" for a, b in zip(tokens, tokens[1:])):
+        return None  # no compound, or a combinator without a compound on each side ("> g", "g >", "a > > b")
     compounds: list[tuple[_Compound, str]] = []
     combinator = " "
     specificity = [0, 0, 0]
@@ -319,10 +341,14 @@ class StyleSheet:
     def __init__(self) -> None:
         self.rules: list[Rule] = []
         self.unsupported: list[str] = []
+        self._states: dict[int, _MatchState] = {}  # by id() of the element: see matching()
+        self._starts: list[int] | None = None  # where each rule's compounds start in a state
 
     def add(self, css: str) -> None:
         """Parse CSS text and append its rules (``@``-blocks such as ``@media`` are skipped)."""
         css = strip_comments(css)
+        self._states.clear()
+        self._starts = None
         for selectors, body in _rule_blocks(css, self.unsupported):
             declarations = tuple(parse_declarations(body))
             for selector in selectors.split(","):
@@ -332,30 +358,88 @@ class StyleSheet:
                         self.unsupported.append(selector.strip())
                     continue
                 parts, specificity = parsed
+                if len(parts) > MAX_SELECTOR_COMPOUNDS:
+                    self.unsupported.append(selector.strip())
+                    continue
+                if len(self.rules) >= MAX_CSS_RULES:
+                    raise SVGError(f"the <style> CSS has more than {MAX_CSS_RULES} selectors; refused")
                 self.rules.append(Rule(parts, specificity, len(self.rules), declarations))
         self.rules.sort(key=lambda rule: (rule.specificity, rule.order))
 
+    @property
+    def compound_count(self) -> int:
+        """Compounds over all rules: the work of matching the sheet at one element is proportional to it."""
+        return sum(len(rule.parts) for rule in self.rules)
+
     def matching(self, element: Element, ancestors: Sequence[Element], local_name: Callable[[Element], str]) -> list[tuple[str, str, bool]]:
-        """Declarations of the rules matching ``element`` (parents in ``ancestors``, root first), cascade order."""
+        """Declarations of the rules matching ``element`` (parents in ``ancestors``, root first), cascade order.
+
+        Linear in the document: each element's match state (:class:`_MatchState`) is computed once
+        from its parent's, so a selector of ``N`` compounds costs ``O(N)`` per element whatever
+        the nesting (a backtracking matcher is exponential in ``N`` on deep documents).
+        """
+        if not self.rules:
+            return []
+        if self._starts is None:
+            self._starts = [0]
+            for rule in self.rules:
+                self._starts.append(self._starts[-1] + len(rule.parts))
+        states = self._states
+        parent_state: _MatchState | None = None
+        for node in (*ancestors, element):
+            state = states.get(id(node))
+            if state is None or state.element is not node:
+                state = _MatchState.of(node, local_name(node), parent_state, self.rules, self._starts)
+                states[id(node)] = state
+            parent_state = state
+        matched = parent_state.matched  # type: ignore[union-attr]
         out: list[tuple[str, str, bool]] = []
-        for rule in self.rules:
-            if _matches(rule.parts, 0, element, list(ancestors), local_name):
+        for rule, start in zip(self.rules, self._starts):
+            if matched[start]:
                 out.extend(rule.declarations)
         return out
 
 
-def _matches(parts, idx, element, ancestors, local_name) -> bool:
-    compound, relation = parts[idx]
-    if not compound.matches(element, local_name(element)):
-        return False
-    if idx + 1 == len(parts):
-        return True
-    if relation == ">":
-        return bool(ancestors) and _matches(parts, idx + 1, ancestors[-1], ancestors[:-1], local_name)
-    for up in range(len(ancestors) - 1, -1, -1):
-        if _matches(parts, idx + 1, ancestors[up], ancestors[:up], local_name):
-            return True
-    return False
+class _MatchState:
+    """Which selector suffixes match at one element, derived from its parent's state only.
+
+    The compounds of all rules are numbered one after another (rule ``r``'s ``parts``, right to
+    left, from ``starts[r]``). ``matched[starts[r] + idx]`` is 1 when ``parts[idx:]`` matches with
+    ``parts[idx]`` at this element, ``below[...]`` when it matches at some proper ancestor (what a
+    descendant combinator needs); ``matched[starts[r]]`` says whether rule ``r`` applies. Bytes,
+    not lists: a state is kept for every element of the document.
+    """
+
+    __slots__ = ("element", "matched", "below")
+
+    def __init__(self, element: Element, matched: bytearray, below: bytes) -> None:
+        self.element = element  # kept so that an id() reused by another element is not mistaken for it
+        self.matched = matched
+        self.below = below
+
+    @classmethod
+    def of(cls, element: Element, local_name: str, parent: "_MatchState | None", rules: Sequence[Rule], starts: Sequence[int]) -> "_MatchState":
+        total = starts[-1]
+        matched = bytearray(total)
+        if parent is None:
+            below = parent_matched = bytes(total)
+        else:
+            parent_matched = parent.matched
+            # below = parent's below OR parent's matched, in one C-level operation
+            below = (int.from_bytes(parent.below, "little") | int.from_bytes(parent_matched, "little")).to_bytes(total, "little")
+        for rule, start in zip(rules, starts):
+            last = len(rule.parts) - 1
+            for idx in range(last, -1, -1):
+                compound, relation = rule.parts[idx]
+                if idx == last:
+                    ok = True
+                elif relation == ">":
+                    ok = parent_matched[start + idx + 1]
+                else:
+                    ok = below[start + idx + 1]
+                if ok and compound.matches(element, local_name):
+                    matched[start + idx] = 1
+        return cls(element, matched, below)
 
 
 def _rule_blocks(css: str, unsupported: list[str]) -> Iterable[tuple[str, str]]:

@@ -19,6 +19,7 @@ from typing import Callable, Sequence
 
 from ..animation import Animation
 from ..errors import ConfigError, InputError, WriterError
+from ..io import check_writable_path
 from .frames import FrameCache
 from .options import ExportOptions, Playback
 
@@ -173,8 +174,9 @@ def check_outputs(outputs: Sequence[str | os.PathLike]) -> list[tuple[Path, Writ
         ``(path, writer)`` for every output, in order.
 
     Raises:
-        ConfigError: no output; InputError: an unknown extension, a path given twice, or a path
-        its writer refuses (e.g. a folder of other files where frames would go).
+        ConfigError: no output; InputError: an unknown extension, a path given twice, a path that
+        cannot be created (:class:`~sketchmotion.errors.OutputPathError`: a parent is a file, no
+        permission) or one its writer refuses (e.g. a folder of other files where frames would go).
     """
     if not outputs:
         raise ConfigError("no output given")
@@ -186,6 +188,7 @@ def check_outputs(outputs: Sequence[str | os.PathLike]) -> list[tuple[Path, Writ
         if path.resolve() in seen:
             raise InputError(f"output given twice: {path}")
         seen.add(path.resolve())
+        check_writable_path(path)
         spec.check(path)
         plan.append((path, spec))
     return plan

@@ -1,0 +1,179 @@
+"""What a batch runs: its settings, and one :class:`BatchRun` per (sketch, prompt, preset, seed).
+
+The manifest is the eval manifest's format (:func:`~sketchmotion.evaluation.records.read_manifest`):
+JSON Lines of ``{"sketch", "prompt"}`` with an optional ``"name"`` (the run folder's name, default
+the sketch's file stem) and ``"seed"`` (default the batch's ``seed``; a line with a seed and no name
+is named ``<stem>-seed<seed>``), or a ``.json`` object ``{sketch path: prompt}``. Every line runs
+once per preset, into ``DIR/<preset>/<name>/``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from ..errors import ConfigError, InputError
+from ..pretrained import DEFAULT_CLIP, DEFAULT_TEXT_TO_VIDEO, DEFAULT_XCLIP
+from ..runs.folder import RunFolder, RunStatus
+
+__all__ = ["BatchRun", "BatchSettings", "plan_runs", "run_config", "run_name", "run_state"]
+
+
+@dataclass
+class BatchSettings:
+    """Settings shared by every run of a batch (the presets set the loss weights).
+
+    ``steps`` None keeps each preset's default (1000); ``num_frames`` / ``render_size`` None take the
+    model folder's own (``--model toy``: 8 frames at 64 px), else 24 and 256. ``overrides`` are
+    further :class:`~sketchmotion.optim.RunConfig` settings by name (``optim.checkpoint_every``,
+    ``losses.lambda_arap``, ``optim.passes``, ...), as ``sketchmotion animate``'s options set them.
+    """
+
+    presets: Sequence[str] = ("paper",)
+    steps: int | None = None
+    num_frames: int | None = None
+    render_size: int | None = None
+    model: str = DEFAULT_TEXT_TO_VIDEO
+    revision: str | None = None
+    device: str = "auto"
+    dtype: str = "auto"
+    motion_kind: str = "livesketch"
+    regularizer_schedule: str = "joint"
+    optimizer: str = "adam"
+    """``adam`` (LiveSketch's) or ``tensorwise-adam``, see :class:`~sketchmotion.optim.OptimConfig`."""
+    fit: str = "content"
+    """How each sketch is placed in the canvas (``content`` or ``viewbox``)."""
+    seed: int = 0
+    """The seed of every run whose manifest line gives none."""
+    canvas_size: int = 256
+    fps: float = 8.0
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    evaluate: bool = False
+    """Score every finished run (CLIP, X-CLIP, motion metrics) into its ``eval.json`` and its results row."""
+    clip_model: str = DEFAULT_CLIP
+    xclip_model: str = DEFAULT_XCLIP
+    local_files_only: bool | None = None
+    preview: bool = True
+    """Write ``animation.svg`` (animated SVG) into each run folder to look at the result."""
+
+
+@dataclass
+class BatchRun:
+    """One run of a batch: a manifest line with one preset, its folder and its resolved config."""
+
+    index: int
+    total: int
+    preset: str
+    name: str
+    sketch: Path
+    prompt: str
+    seed: int
+    run_dir: Path
+    out_dir: Path
+    config: Any = field(repr=False)
+    """The run's :class:`~sketchmotion.optim.RunConfig`."""
+
+    @property
+    def label(self) -> str:
+        """``preset/name``: how progress and errors name the run."""
+        return f"{self.preset}/{self.name}"
+
+    @property
+    def steps(self) -> int:
+        return self.config.optim.steps
+
+
+def run_name(entry) -> str:
+    """The run folder's name of a manifest line: its ``name``, else the sketch's stem (``-seed<k>`` with a seed)."""
+    if entry.name:
+        return entry.name
+    seed = getattr(entry, "seed", None)
+    return entry.sketch.stem if seed is None else f"{entry.sketch.stem}-seed{seed}"
+
+
+def run_config(entry, preset: str, settings: BatchSettings):
+    """The :class:`~sketchmotion.optim.RunConfig` of one run (absolute sketch path)."""
+    from ..optim import RunConfig
+    from ..optim.model_defaults import apply_model_defaults
+
+    seed = getattr(entry, "seed", None)
+    seed = settings.seed if seed is None else seed
+    given = {
+        "optim.steps": settings.steps, "optim.num_frames": settings.num_frames, "optim.render_size": settings.render_size,
+        "motion_kind": settings.motion_kind, "optim.regularizer_schedule": settings.regularizer_schedule,
+        "optim.optimizer": settings.optimizer, "optim.seed": seed, "fps": settings.fps, **dict(settings.overrides),
+    }
+    config = RunConfig().with_overrides({
+        "sketch": str(Path(entry.sketch).resolve()),
+        "prompt": entry.prompt or "",
+        "model": settings.model,
+        "revision": settings.revision,
+        "device": settings.device,
+        "dtype": settings.dtype,
+        "canvas_size": settings.canvas_size,
+        "fps": settings.fps,
+        "motion_kind": settings.motion_kind,
+        "fit": settings.fit,
+        "preset": preset,
+        "optim.num_frames": settings.num_frames,
+        "optim.render_size": settings.render_size,
+        "optim.seed": seed,
+        "optim.regularizer_schedule": settings.regularizer_schedule,
+        "optim.optimizer": settings.optimizer,
+        "optim.steps": settings.steps,  # None keeps the preset's
+        **dict(settings.overrides),
+    })
+    # a model folder's own settings (--model toy) where the batch left them unset
+    config = apply_model_defaults(config, given=[key for key, value in given.items() if value is not None], preset_chosen=True)[0]
+    # the prior family, as animate() resolves and records it: part of the run's identity (skip / resume
+    # compare it), decided once here so that every worker loads the same family
+    from ..pipeline import resolve_prior_family
+
+    config.prior_family = resolve_prior_family(config)
+    return config
+
+
+def run_state(run_dir: Path, config) -> RunStatus:
+    """How a run of ``config`` goes on in ``run_dir`` (see :meth:`~sketchmotion.runs.RunFolder.status_for`)."""
+    return RunFolder(run_dir).status_for(config.to_dict(), config.optim.steps)
+
+
+def plan_runs(entries: Sequence[Any], out_dir: Path, settings: BatchSettings) -> list[BatchRun]:
+    """Every (preset, manifest line) run in table order, with its folder; checks presets, names and configs first.
+
+    Raises:
+        ConfigError: no preset, an unknown one, a setting out of range.
+        InputError: a line without sketch or prompt, two lines that make the same run folder.
+    """
+    from ..optim import PRESETS
+
+    presets = list(dict.fromkeys(settings.presets))
+    if not presets:
+        raise ConfigError("no presets given")
+    unknown = [preset for preset in presets if preset not in PRESETS]
+    if unknown:
+        raise ConfigError(f"unknown preset(s) {', '.join(unknown)}; choose from: {', '.join(PRESETS)}")
+    names: dict[str, int] = {}
+    for entry in entries:
+        if entry.sketch is None:
+            raise InputError(f"manifest line {entry.line}: missing sketch")
+        if not entry.prompt:
+            raise InputError(f"manifest line {entry.line}: missing prompt")
+        name = run_name(entry)
+        if name in names:
+            raise InputError(
+                f"manifest lines {names[name]} and {entry.line} both make runs named {name!r}; give one a \"name\""
+            )
+        names[name] = entry.line
+    out_dir = Path(out_dir)
+    total = len(presets) * len(entries)
+    runs: list[BatchRun] = []
+    for preset in presets:
+        for entry in entries:
+            config = run_config(entry, preset, settings)
+            config.optim.validate()  # a bad step count or size fails before any run starts
+            name = run_name(entry)
+            runs.append(BatchRun(len(runs), total, preset, name, Path(entry.sketch), entry.prompt or "", config.optim.seed,
+                                 out_dir / preset / name, out_dir, config))
+    return runs
