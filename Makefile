@@ -6,6 +6,8 @@ VENV ?= .venv
 TORCH ?= torch==2.13.0
 BIN := $(VENV)/bin
 PYTEST_ARGS ?=
+# pytest-xdist workers of `make test` (auto = one per core; each runs torch on one thread, see tests/conftest.py)
+WORKERS ?= auto
 
 .PHONY: install test test-slow test-browser bench lint clean
 
@@ -16,7 +18,7 @@ install:
 	$(BIN)/python -m pip install -q -e ".[dev,ray]"
 
 test:
-	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -q -n $(WORKERS) --dist loadgroup $(PYTEST_ARGS)
 
 test-slow:
 	$(BIN)/python -m pytest -q -m slow $(PYTEST_ARGS)

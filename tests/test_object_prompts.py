@@ -38,6 +38,7 @@ def _animate(tmp_path: Path, name: str, *options: str):
     return done, run_dir
 
 
+@pytest.mark.slow  # two toy runs of a two-object scene (~35 s); the cheap per-object checks stay in the default run
 def test_each_object_follows_its_own_prompt_and_swapping_swaps(tmp_path):
     done, run_dir = _animate(tmp_path, "apart", "--object", "kite=moving left", "--object", "ball=moving right")
     assert done.exit_code == 0, done.output

@@ -19,7 +19,10 @@ from sketchmotion_cli.app import app
 
 ROOT = Path(__file__).resolve().parents[1]
 HORSE = ROOT / "examples" / "horse.svg"
-pytestmark = pytest.mark.skipif(not (TOY_MODEL_DIR / "model_index.json").is_file(), reason="toy prior weights not built")
+pytestmark = [
+    pytest.mark.skipif(not (TOY_MODEL_DIR / "model_index.json").is_file(), reason="toy prior weights not built"),
+    pytest.mark.xdist_group("toy-prior"),  # one worker runs the module's toy runs once (make test: --dist loadgroup)
+]
 
 
 @pytest.fixture(scope="module")
@@ -89,6 +92,7 @@ def test_spinning_clockwise_turns_clockwise_on_screen(runs):
     assert _motion(runs["spinning clockwise"][0])["angle"] > 5
 
 
+@pytest.mark.slow  # one more 80-step toy run (~60 s of a worker): kept out of the default run's 10 minutes
 def test_swapped_guidance_halves_move_the_wrong_way(tmp_path, monkeypatch, runs):
     """The oracle can fail: swap ε_u and ε_c (a test hook on the guidance function) and "moving right" must not go right."""
     import sketchmotion.guidance.prior as prior
