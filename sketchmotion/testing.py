@@ -110,7 +110,7 @@ def make_tiny_text_to_video(directory: str | Path, seed: int = 0) -> Path:
     one) and the UNet's ``sample_size`` is 8, so its native frames are :data:`TINY_FRAME_SIZE` px.
     The global torch RNG is left untouched. Returns the folder.
     """
-    from diffusers import AutoencoderKL, DDIMScheduler, UNet3DConditionModel
+    from diffusers import DDIMScheduler, UNet3DConditionModel
     from diffusers import __version__ as diffusers_version
     from transformers import CLIPTextConfig, CLIPTextModel
 
@@ -126,11 +126,7 @@ def make_tiny_text_to_video(directory: str | Path, seed: int = 0) -> Path:
             block_out_channels=(8, 16), layers_per_block=1, norm_num_groups=4,
             cross_attention_dim=_TEXT_WIDTH, attention_head_dim=4,
         )
-        vae = AutoencoderKL(
-            in_channels=3, out_channels=3, latent_channels=4, sample_size=TINY_FRAME_SIZE,
-            down_block_types=("DownEncoderBlock2D",) * 4, up_block_types=("UpDecoderBlock2D",) * 4,
-            block_out_channels=(8, 8, 8, 8), layers_per_block=1, norm_num_groups=4,
-        )
+        vae = _tiny_vae()
         text_encoder = CLIPTextModel(CLIPTextConfig(**_text_config()))
         for name, model, weights in (
             ("unet", unet, "diffusion_pytorch_model"), ("vae", vae, "diffusion_pytorch_model"),
@@ -139,10 +135,7 @@ def make_tiny_text_to_video(directory: str | Path, seed: int = 0) -> Path:
             model.save_pretrained(tmp / name)
             _save_fp16_variant(model, tmp / name / f"{weights}.fp16.safetensors")
         _save_tokenizer(tiny_tokenizer(), tmp / "tokenizer", vocab_files_only=True)
-        DDIMScheduler(
-            num_train_timesteps=1000, beta_start=0.00085, beta_end=0.012, beta_schedule="scaled_linear",
-            clip_sample=False, set_alpha_to_one=False, steps_offset=1, prediction_type="epsilon",
-        ).save_pretrained(tmp / "scheduler")
+        DDIMScheduler(**_DDIM_CONFIG).save_pretrained(tmp / "scheduler")
         index = {
             "_class_name": "TextToVideoSDPipeline",
             "_diffusers_version": diffusers_version,
@@ -178,7 +171,7 @@ def make_tiny_animatediff(directory: str | Path, seed: int = 0) -> Path:
     (CLIP), ``tokenizer/``, ``scheduler/`` (DDIM, epsilon). Motion modules take up to 32 frames;
     native frames :data:`TINY_FRAME_SIZE` px. The global torch RNG is left untouched.
     """
-    from diffusers import AutoencoderKL, DDIMScheduler, MotionAdapter, UNet2DConditionModel, UNetMotionModel
+    from diffusers import DDIMScheduler, MotionAdapter, UNet2DConditionModel, UNetMotionModel
     from transformers import CLIPTextConfig, CLIPTextModel
 
     from .pretrained import quiet_progress_bars

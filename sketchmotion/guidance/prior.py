@@ -27,6 +27,7 @@ Two noise processes:
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from typing import Any, Sequence
 
 import torch
@@ -167,7 +168,7 @@ def _config_size(value: Any) -> tuple[int, int] | None:
     return int(value), int(value)
 
 
-class VideoPrior:
+class VideoPrior(ABC):
     """A loaded text-to-video model as SDS needs it (module docstring); built by :func:`video_prior`.
 
     Subclasses fix the noise process; this base holds the per-frame VAE (``AutoencoderKL``) and
@@ -276,9 +277,9 @@ class VideoPrior:
 
     # ---- the noise process
 
+    @abstractmethod
     def add_noise(self, latents: torch.Tensor, noise: torch.Tensor, timestep: torch.Tensor) -> torch.Tensor:
-        """Noisy latents at the integer ``timestep (1,)``."""
-        raise NotImplementedError
+        """Noisy latents at the integer ``timestep (1,)`` (the family's noise process: DDPM or flow)."""
 
     def call_denoiser(self, noisy: torch.Tensor, timestep: torch.Tensor, embeddings: torch.Tensor) -> torch.Tensor:
         """The denoiser's raw output ``(B, C, f, h, w)`` on ``noisy (B, C, f, h, w)`` at ``timestep (1,)``."""
@@ -299,13 +300,13 @@ class VideoPrior:
         """The raw output in the direction's parameterisation (identity unless overridden)."""
         return out
 
+    @abstractmethod
     def directions(
         self, latents: torch.Tensor, noise: torch.Tensor, timestep: torch.Tensor, branches: tuple[torch.Tensor, torch.Tensor],
         guidance_scales: Sequence[float], weighting: str,
     ) -> list[tuple[torch.Tensor, torch.Tensor]]:
         """``[(w · residual, residual) for s in guidance_scales]``: the SDS gradient on the video latents
-        ``(1, C, f, h, w)`` float32 and the unweighted residual it is made of."""
-        raise NotImplementedError
+        ``(1, C, f, h, w)`` float32 and the unweighted residual it is made of (per noise process)."""
 
     def describe(self) -> dict[str, Any]:
         """JSON-ready facts of the prior for run folders."""
