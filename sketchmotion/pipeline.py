@@ -348,43 +348,47 @@ def animate(
         write_generated(folder, generated, config.fps)
     if on_ready is not None:
         on_ready(config.optim.steps)
-    started = time.perf_counter()
-    result = (optimise if config.optim.fitter == "joint" else fit)(  # fit: the track fitter
-        sketch,
-        model,
-        guidance,
-        regularizers,
-        config.optim,
-        run_dir=run_dir,
-        resume=resume and folder.has_checkpoint(),
-        callback=progress,
-        config_dict=config.to_dict(),
-    )
-    metadata = {
-        "prompt": config.prompt,
-        "preset": config.preset,
-        "motion": config.motion_kind,
-        "steps": result.step,
-        "seconds": round(time.perf_counter() - started, 3),
-        "config": config.to_dict(),
-    }
-    if config.target:
-        metadata["target"] = str(config.target)
-    prior = getattr(guidance, "model", None)  # an SDS guidance: the model id, revision, family and classes
-    if isinstance(prior, dict):
-        metadata["prior"] = {key: prior[key] for key in ("model", "revision", "family", "classes") if key in prior}
-    animation = Animation(sketch, result.points, fps=config.fps, metadata=metadata)
-    animation.save(folder.animation_path)
-    folder.write_history(result.history)
-    if result.interrupted:
-        raise Interrupted(
-            f"interrupted at step {result.step}/{config.optim.steps}; saved {folder.animation_path}; "
-            f"continue with: sketchmotion animate --resume {run_dir}"
-        )
-    from .runs.report import write_run_pictures
+    from .runs.folder import CheckpointWriter
 
-    write_run_pictures(run_dir)
-    written = write_outputs(animation, list(outputs), size=export_size) if outputs else []
+    with CheckpointWriter() as checkpoints:  # the last checkpoint is written while the outputs are made
+        started = time.perf_counter()
+        result = (optimise if config.optim.fitter == "joint" else fit)(  # fit: the track fitter
+            sketch,
+            model,
+            guidance,
+            regularizers,
+            config.optim,
+            run_dir=run_dir,
+            resume=resume and folder.has_checkpoint(),
+            callback=progress,
+            config_dict=config.to_dict(),
+            checkpoints=checkpoints,
+        )
+        metadata = {
+            "prompt": config.prompt,
+            "preset": config.preset,
+            "motion": config.motion_kind,
+            "steps": result.step,
+            "seconds": round(time.perf_counter() - started, 3),
+            "config": config.to_dict(),
+        }
+        if config.target:
+            metadata["target"] = str(config.target)
+        prior = getattr(guidance, "model", None)  # an SDS guidance: the model id, revision, family and classes
+        if isinstance(prior, dict):
+            metadata["prior"] = {key: prior[key] for key in ("model", "revision", "family", "classes") if key in prior}
+        animation = Animation(sketch, result.points, fps=config.fps, metadata=metadata)
+        animation.save(folder.animation_path)
+        folder.write_history(result.history)
+        if result.interrupted:
+            raise Interrupted(
+                f"interrupted at step {result.step}/{config.optim.steps}; saved {folder.animation_path}; "
+                f"continue with: sketchmotion animate --resume {run_dir}"
+            )
+        from .runs.report import write_run_pictures
+
+        write_run_pictures(run_dir)
+        written = write_outputs(animation, list(outputs), size=export_size) if outputs else []
     return AnimateResult(animation, run_dir, written, result)
 
 

@@ -22,7 +22,7 @@ from .base import MotionModel, MotionOutput
 from .config import MotionConfig
 from .field import MotionField
 from .livesketch import LiveSketchMotion
-from .optimizer import PathOptimizers, TensorwiseAdam
+from .optimizer import PathOptimizers, TensorwiseAdam, adam
 
 MOTION_KINDS = ("livesketch", "field")
 
@@ -35,6 +35,7 @@ __all__ = [
     "MotionOutput",
     "PathOptimizers",
     "TensorwiseAdam",
+    "adam",
     "build_motion_model",
 ]
 

@@ -21,9 +21,9 @@ import torch
 from ..conventions import REFERENCE_CANVAS
 from ..errors import NonFiniteLossError
 from ..guidance.base import Guidance, guide_at_scales
-from ..motion import PathOptimizers
+from ..motion import PathOptimizers, adam
 from ..render import coverage_to_rgb, rasterize
-from ..runs.folder import RunFolder, load_checkpoint, save_checkpoint as write_checkpoint
+from ..runs.folder import CheckpointWriter, RunFolder, load_checkpoint
 from ..svg.sketch import Sketch
 from .config import OptimConfig
 from .refine import RefinementMLP
@@ -122,6 +122,7 @@ def optimise(
     resume: bool = False,
     callback: Callable[[StepInfo], None] | None = None,
     config_dict: dict | None = None,
+    checkpoints: CheckpointWriter | None = None,
 ) -> OptimResult:
     """Optimise ``model`` (a motion network) so its rendered frames satisfy ``guidance``.
 
@@ -138,6 +139,9 @@ def optimise(
         resume: continue from ``run_dir/checkpoint.pt`` bit-for-bit.
         callback: called with a :class:`StepInfo` after every step.
         config_dict: the resolved run config, stored inside checkpoints.
+        checkpoints: the writer of the checkpoints, whose writes run in the background; the caller
+            waits for the last one (:meth:`CheckpointWriter.wait`). None: a writer of its own, waited
+            for before returning.
     """
     device = next(model.parameters()).device
     dtype = next(model.parameters()).dtype
@@ -153,12 +157,13 @@ def optimise(
     refiner = opt_refine = None
     if schedule_paper:
         refiner = RefinementMLP(config.num_frames, sketch.canvas_size).to(device, dtype)
-        opt_refine = torch.optim.Adam(refiner.parameters(), lr=config.refine_lr)
+        opt_refine = adam(refiner.parameters(), lr=config.refine_lr)
     generator = torch.Generator().manual_seed(config.seed)
     history: list[dict[str, float]] = []
     start_step = 0
 
     checkpoint_path = RunFolder(run_dir).checkpoint_path if run_dir is not None else None
+    writer = checkpoints if checkpoints is not None else CheckpointWriter()
     if resume and checkpoint_path is not None and checkpoint_path.exists():
         state = load_checkpoint(checkpoint_path, map_location=device)
         model.load_state_dict(state["model"])
@@ -187,7 +192,7 @@ def optimise(
             "history": history,
             "config": config_dict,
         }
-        write_checkpoint(checkpoint_path, state)
+        writer.write(checkpoint_path, state)
 
     views = [GuidedView(guidance)] if not isinstance(guidance, (list, tuple)) else list(guidance)
     view_segments = [None if view.segments is None else view.segments.to(device) for view in views]
@@ -246,67 +251,73 @@ def optimise(
 
     interrupt = _InterruptFlag()
     step = start_step
-    with interrupt.installed():
-        while step < config.steps and not interrupt.requested:
-            started = time.perf_counter()
-            # ---- schedule
-            factor = 1.0 if config.constant_lr else livesketch_lr_factor(
-                step, config.steps, config.lr_init, config.lr_final, config.lr_delay_mult, config.lr_delay_steps
-            )
-            optimizers.set_lr(config.lr_local * factor, config.lr_global * factor)
-            progress = step / max(config.steps - 1, 1)
-            edge = config.edge_start + (config.edge_end - config.edge_start) * progress
-            logged: dict[str, float] = {}
+    try:
+        with interrupt.installed():
+            while step < config.steps and not interrupt.requested:
+                started = time.perf_counter()
+                # ---- schedule
+                factor = 1.0 if config.constant_lr else livesketch_lr_factor(
+                    step, config.steps, config.lr_init, config.lr_final, config.lr_delay_mult, config.lr_delay_steps
+                )
+                optimizers.set_lr(config.lr_local * factor, config.lr_global * factor)
+                progress = step / max(config.steps - 1, 1)
+                edge = config.edge_start + (config.edge_end - config.edge_start) * progress
+                logged: dict[str, float] = {}
 
-            if config.passes == "fused":
-                optimizers.zero_grad()
-                fused_pass(step, edge, logged)
-            else:
-                for pass_name, guidance_scale, optimizer in passes:
+                if config.passes == "fused":
                     optimizers.zero_grad()
-                    # ---- render and losses
-                    out = model()
-                    (terms, guided_logged), = guide(out.points, edge, step, [guidance_scale])
-                    if regularizers and not schedule_paper:
-                        terms.update(_merge(regularizers, out.points, out.affine))
-                    _check_finite(terms, step, run_dir)
-                    # ---- backward, clip, step
-                    sum(terms.values()).backward()
-                    if optimizer is None:
-                        clip(model.parameters())
-                        optimizers.step()
-                    else:
-                        clip(path_params[0 if optimizer is opt_local else 1])
-                        optimizer.step()
-                    suffix = "" if pass_name in ("local", "both") else "_global"
-                    for name, value in terms.items():
-                        if not name.startswith("guidance"):
-                            logged[f"{name}{suffix}"] = float(value.detach())
-                    logged.update({f"{name}{suffix}": value for name, value in guided_logged.items()})
-            optimizers.zero_grad()
+                    fused_pass(step, edge, logged)
+                else:
+                    for pass_name, guidance_scale, optimizer in passes:
+                        optimizers.zero_grad()
+                        # ---- render and losses
+                        out = model()
+                        (terms, guided_logged), = guide(out.points, edge, step, [guidance_scale])
+                        if regularizers and not schedule_paper:
+                            terms.update(_merge(regularizers, out.points, out.affine))
+                        _check_finite(terms, step, run_dir)
+                        # ---- backward, clip, step
+                        sum(terms.values()).backward()
+                        if optimizer is None:
+                            clip(model.parameters())
+                            optimizers.step()
+                        else:
+                            clip(path_params[0 if optimizer is opt_local else 1])
+                            optimizer.step()
+                        suffix = "" if pass_name in ("local", "both") else "_global"
+                        for name, value in terms.items():
+                            if not name.startswith("guidance"):
+                                logged[f"{name}{suffix}"] = float(value.detach())
+                        logged.update({f"{name}{suffix}": value for name, value in guided_logged.items()})
+                optimizers.zero_grad()
 
-            # ---- the paper's second stage: refine the guided points on LA + ARAP + fidelity
-            if schedule_paper:
-                with torch.no_grad():
-                    guided_out = model()
-                for _ in range(config.refine_steps):
+                # ---- the paper's second stage: refine the guided points on LA + ARAP + fidelity
+                if schedule_paper:
+                    with torch.no_grad():
+                        guided_out = model()
+                    for _ in range(config.refine_steps):
+                        opt_refine.zero_grad(set_to_none=True)
+                        refined = refiner(guided_out.points)
+                        terms = _merge(regularizers, refined, guided_out.affine)
+                        terms["fidelity"] = config.refine_fidelity * ((refined - guided_out.points) * unit).pow(2).sum()
+                        _check_finite(terms, step, run_dir)
+                        sum(terms.values()).backward()
+                        opt_refine.step()
                     opt_refine.zero_grad(set_to_none=True)
-                    refined = refiner(guided_out.points)
-                    terms = _merge(regularizers, refined, guided_out.affine)
-                    terms["fidelity"] = config.refine_fidelity * ((refined - guided_out.points) * unit).pow(2).sum()
-                    _check_finite(terms, step, run_dir)
-                    sum(terms.values()).backward()
-                    opt_refine.step()
-                opt_refine.zero_grad(set_to_none=True)
-                logged.update({name: float(value.detach()) for name, value in terms.items()})
+                    logged.update({name: float(value.detach()) for name, value in terms.items()})
 
-            # ---- log, checkpoint
-            step += 1
-            history.append({"step": step, **logged})
-            if callback is not None:
-                callback(StepInfo(step, config.steps, logged, config.lr_local * factor, config.lr_global * factor, time.perf_counter() - started))
-            if step % config.checkpoint_every == 0 or step == config.steps or interrupt.requested:
-                save_checkpoint(step)
+                # ---- log, checkpoint
+                step += 1
+                history.append({"step": step, **logged})
+                if callback is not None:
+                    callback(StepInfo(step, config.steps, logged, config.lr_local * factor, config.lr_global * factor, time.perf_counter() - started))
+                if step % config.checkpoint_every == 0 or step == config.steps or interrupt.requested:
+                    save_checkpoint(step)
+    except BaseException:
+        if checkpoints is None:  # the last good checkpoint reaches the disk before the error leaves
+            with contextlib.suppress(Exception):
+                writer.wait()
+        raise
 
     with torch.no_grad():
         points = model().points
@@ -314,5 +325,7 @@ def optimise(
             points = refiner(points)
     if step == start_step and checkpoint_path is not None and not checkpoint_path.exists():
         save_checkpoint(step)
+    if checkpoints is None:
+        writer.wait()
     return OptimResult(points.detach().float().cpu(), history, step, interrupted=interrupt.requested and step < config.steps)
 

@@ -124,6 +124,73 @@ def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any]) -> None:
         torch.save(dict(state), tmp)
 
 
+def snapshot(value: Any) -> Any:
+    """A copy of a checkpoint state that later in-place updates cannot reach: every tensor copied to
+    the CPU, every dict, list and tuple rebuilt; other values (numbers, strings) are immutable."""
+    import torch
+
+    if isinstance(value, torch.Tensor):
+        return value.detach().to("cpu", copy=True)
+    if isinstance(value, Mapping):
+        return {key: snapshot(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(snapshot(item) for item in value)
+    return value
+
+
+class CheckpointWriter:
+    """Writes checkpoints (:func:`save_checkpoint`) on a background thread, one at a time.
+
+    ``write(path, state)`` snapshots ``state`` (:func:`snapshot`, a memory copy) and returns at
+    once: the optimisation goes on while the file is written. The LiveSketch network's checkpoint
+    (its weights and both Adam moments, ~640 MB for 1624 control points) takes seconds to write to a
+    new file, as long as tens of optimisation steps. A second ``write`` first waits for the one
+    in flight; :meth:`wait` blocks until the last is on disk and raises the error it met, if any.
+    As a context manager, leaving it waits (and raises a write's error unless another is already
+    propagating). Each file is still written atomically, so a crash mid-write keeps the previous one.
+    """
+
+    def __init__(self) -> None:
+        self._thread = None
+        self._error: BaseException | None = None
+
+    def write(self, path: str | os.PathLike, state: Mapping[str, Any]) -> None:
+        import threading
+
+        self.wait()
+        copied = snapshot(dict(state))
+
+        def work() -> None:
+            try:
+                save_checkpoint(path, copied)
+            except BaseException as exc:  # handed to the caller by wait()
+                self._error = exc
+
+        self._thread = threading.Thread(target=work, name="sketchmotion-checkpoint")
+        self._thread.start()
+
+    def wait(self) -> None:
+        """Block until the write in flight (if any) is done; raise its error."""
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
+
+    def __enter__(self) -> "CheckpointWriter":
+        return self
+
+    def __exit__(self, kind, exc, traceback) -> None:
+        if exc is None:
+            self.wait()
+        else:
+            try:
+                self.wait()
+            except BaseException:  # the error already propagating wins
+                pass
+
+
 def append_json_line(path: str | os.PathLike, record: Mapping[str, Any]) -> None:
     """Append ``record`` as one JSON line to ``path``: a single ``write`` of the whole line in append
     mode, flushed and fsynced, so readers never see half a line from a finished write and
