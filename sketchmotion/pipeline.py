@@ -9,6 +9,7 @@ requested outputs.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -230,6 +231,22 @@ def generated_clip(config: RunConfig, sketch, device: torch.device, log: Callabl
     return clip
 
 
+def start_at_registered_motion(model, sketch, target: torch.Tensor, log: Callable[[str], None]) -> None:
+    """Set ``model``'s global path to the whole-drawing similarity of every frame of ``target``
+    (``(F, 3, S, S)`` in [0, 1]) found by :func:`~sketchmotion.optim.register.register_similarity`,
+    and log what was found (the turn, scale and shift from the first frame to the last)."""
+    from .optim.register import register_similarity
+
+    started = time.perf_counter()
+    found = register_similarity(sketch, target)
+    model.set_global_motion(found.angle, found.scale, found.shift, found.centre)
+    turn = math.degrees(float(found.angle[-1] - found.angle[0]))
+    shift = (found.shift[-1] - found.shift[0]).tolist()
+    log(f"registered the target: the whole drawing moves ({shift[0]:+.0f}, {shift[1]:+.0f}) px, turns {turn:+.0f}° and "
+        f"scales x{float(found.scale[-1] / found.scale[0]):.2f} from the first frame to the last "
+        f"({time.perf_counter() - started:.1f} s); the fit starts there")
+
+
 def write_generated(folder: RunFolder, frames: torch.Tensor, fps: float) -> None:
     """The generated clip into the run folder: ``generated.npz`` (the fit's target, what a resume
     reads), ``generated.mp4`` and the filmstrip ``generated.png``; each written atomically."""
@@ -334,6 +351,11 @@ def animate(
         guidance = TargetVideoGuidance(resize_frames(generated, config.optim.render_size)).to(device)
     else:
         guidance = build_guidance(config, sketch, device, log, components=components)
+    from .guidance.target import TargetVideoGuidance
+
+    if (isinstance(guidance, TargetVideoGuidance) and config.optim.global_init == "register" and config.optim.fitter == "joint"
+            and not (resume and folder.has_checkpoint())):  # a target fit: start the global path at the clip's whole-drawing motion
+        start_at_registered_motion(model, sketch, guidance.target, log)
 
     regularizers = []
     losses = config.losses

@@ -48,6 +48,21 @@ def seeded(seed: int) -> Iterator[None]:
         yield
 
 
+@torch.no_grad()
+def retarget_linear(layer: nn.Linear, inputs: torch.Tensor, targets: torch.Tensor) -> None:
+    """Change ``layer`` (in place) by the least-norm ``(ΔW, Δb)`` so that ``layer(inputs) = targets``.
+
+    ``inputs``: ``(N, in)``; ``targets``: ``(N, out)``. With the inputs augmented by a column of
+    ones, ``[ΔW | Δb] = Rᵀ pinv([X | 1])ᵀ`` for the residual ``R = targets − layer(inputs)``: exact when the
+    ``N`` augmented inputs are linearly independent (N ≤ in + 1), the least-squares fit otherwise.
+    """
+    augmented = torch.cat([inputs, torch.ones_like(inputs[:, :1])], dim=1).double()
+    residual = (targets.to(inputs) - layer(inputs)).double()
+    change = residual.T @ torch.linalg.pinv(augmented).T  # (out, in + 1)
+    layer.weight.add_(change[:, :-1].to(layer.weight))
+    layer.bias.add_(change[:, -1].to(layer.bias))
+
+
 class MotionModel(nn.Module, abc.ABC):
     """Base of the motion networks: rest pose, centre, units, parameter groups.
 
@@ -99,6 +114,52 @@ class MotionModel(nn.Module, abc.ABC):
         rel = self.rest - centres
         global_points = centres + torch.einsum("fpij,pj->fpi", per_point[..., :2], rel) + per_point[..., 2]
         return MotionOutput(global_points + local_offsets, local_offsets, global_points, None, affines)
+
+    def similarity_raw(self, angle: torch.Tensor, scale: torch.Tensor, shift: torch.Tensor, centre: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The raw global-head outputs whose affines are the given whole-drawing similarities.
+
+        Args:
+            angle: ``(F,)`` radians (+ = clockwise on screen); scale: ``(F,)``; shift: ``(F, 2)`` canvas px;
+            centre: ``(2,)`` canvas px: ``x′ = c + s R(θ)(x − c) + t`` for every point of every object.
+
+        Returns:
+            ``{"translation": (F, O, 2), "rotation": (F, O), "shear": (F, O, 2), "scale": (F, O, 2)}``,
+            the head outputs before the config's weights (``t = raw · translation_weight · unit``,
+            ``θ = raw · rotation_weight``, ``sh = raw · shear_weight``, ``s = 1 + raw · scale_weight``).
+            Each object's affine acts about its own centre ``c_o``, so its shift is
+            ``t + (I − s R)(c − c_o)``. A component whose weight is 0 cannot move: its raw value is 0.
+        """
+        from ..geometry.affine import rotation_matrices
+
+        cfg = self.config
+        dtype, device = self.rest.dtype, self.rest.device
+        angle, scale = angle.to(device, dtype), scale.to(device, dtype)
+        shift, centre = shift.to(device, dtype), centre.to(device, dtype)
+        linear = rotation_matrices(angle) * scale[:, None, None]  # (F, 2, 2)
+        offset = centre - self.object_centres  # (O, 2)
+        moved = offset[None] - torch.einsum("fij,oj->foi", linear, offset)  # (F, O, 2): (I − sR)(c − c_o)
+        translation = shift[:, None, :] + moved
+
+        def raw(value: torch.Tensor, weight: float) -> torch.Tensor:
+            return value / weight if weight != 0 else torch.zeros_like(value)
+
+        objects = self.num_objects
+        return {
+            "translation": raw(translation, cfg.translation_weight * self.unit),
+            "rotation": raw(angle[:, None].expand(-1, objects), cfg.rotation_weight),
+            "shear": torch.zeros(self.num_frames, objects, 2, dtype=dtype, device=device),
+            "scale": raw((scale - 1.0)[:, None, None].expand(-1, objects, 2), cfg.scale_weight),
+        }
+
+    def set_global_motion(self, angle: torch.Tensor, scale: torch.Tensor, shift: torch.Tensor, centre: torch.Tensor) -> None:
+        """Start the global path at a whole-drawing similarity per frame (:meth:`similarity_raw`'s arguments).
+
+        Each network retargets the last layer of its global heads by the least change of weights and
+        bias that makes its outputs the raw values of :meth:`similarity_raw` (:func:`retarget_linear`);
+        everything before that layer and the whole local path are untouched, so the network goes on
+        learning from there. ``model().affine`` then equals the similarity up to rounding.
+        """
+        raise NotImplementedError(f"the {self.kind or type(self).__name__} network cannot start at a given global motion")
 
     def centred_input(self) -> torch.Tensor:
         """``(P, 2)`` network input: rest points minus the centre, in 256-px units (or / canvas, see config)."""

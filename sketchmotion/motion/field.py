@@ -29,7 +29,7 @@ from torch import nn
 from ..errors import ConfigError
 from ..geometry.affine import compose_affine
 from ..svg.sketch import Sketch
-from .base import MotionModel, MotionOutput, seeded
+from .base import MotionModel, MotionOutput, retarget_linear, seeded
 from .config import MotionConfig
 
 
@@ -97,15 +97,31 @@ class MotionField(MotionModel):
         global_ = (h * h + h) + 2 * h * h + tail + 7 * num_objects * (h + 1)
         return encoders + local + global_
 
-    def forward(self) -> MotionOutput:
-        """Every frame's control points (see :class:`MotionOutput`); differentiable w.r.t. all parameters."""
+    @torch.no_grad()
+    def set_global_motion(self, angle: torch.Tensor, scale: torch.Tensor, shift: torch.Tensor, centre: torch.Tensor) -> None:
+        """Start the global path at a similarity per frame (see :meth:`MotionModel.set_global_motion`):
+        the last layer of the global tail, fed each frame's hidden features, is retargeted (F ≤ hidden
+        frames are met exactly)."""
+        raw = self.similarity_raw(angle, scale, shift, centre)
+        _, frame_emb, context = self._embeddings()
+        hidden = self.global_tail[:-1](self.global_frame(frame_emb) + self.global_context(context))  # (F, H)
+        objects = self.num_objects
+        packed = torch.cat([raw["translation"], raw["rotation"][..., None], raw["shear"], raw["scale"]], dim=-1)  # (F, O, 7)
+        retarget_linear(self.global_tail[-1], hidden, packed.reshape(self.num_frames, objects * 7))
+
+    def _embeddings(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(point_emb (P, H), frame_emb (F, H), context (2H,))`` shared by both paths."""
         cfg = self.config
         # centred rest positions in units of half the 256-px canvas: about [-1, 1]
         position = (self.rest - self.centre) / (self.unit * 128.0)
         point_emb = self.point_encoder(fourier_features(position, cfg.field_point_frequencies))  # (P, H)
         frame_emb = self.frame_encoder(fourier_features(self.frame_time, cfg.field_frame_frequencies))  # (F, H)
-        context = torch.cat([point_emb.mean(0), point_emb.amax(0)])  # (2H,)
+        return point_emb, frame_emb, torch.cat([point_emb.mean(0), point_emb.amax(0)])
 
+    def forward(self) -> MotionOutput:
+        """Every frame's control points (see :class:`MotionOutput`); differentiable w.r.t. all parameters."""
+        cfg = self.config
+        point_emb, frame_emb, context = self._embeddings()
         local_hidden = self.local_point(point_emb)[None] + self.local_frame(frame_emb)[:, None] + self.local_context(context)
         local = self.local_tail(local_hidden)  # (F, P, 2), px of the 256-px canvas
 

@@ -50,7 +50,7 @@ from torch.nn import functional as F
 from ..errors import ConfigError
 from ..geometry.affine import compose_affine
 from ..svg.sketch import Sketch
-from .base import MotionModel, MotionOutput, seeded
+from .base import MotionModel, MotionOutput, retarget_linear, seeded
 from .config import MotionConfig
 
 
@@ -126,6 +126,16 @@ class LiveSketchMotion(MotionModel):
             positional = F.dropout(positional, self.config.positional_dropout, training=True)
         projected = self.project_points(self.centred_input())  # (P, H), the same for every frame
         return (projected[None] + positional.view(frames, points, hidden)).reshape(1, -1)
+
+    @torch.no_grad()
+    def set_global_motion(self, angle: torch.Tensor, scale: torch.Tensor, shift: torch.Tensor, centre: torch.Tensor) -> None:
+        """Start the global path at a similarity per frame (see :meth:`MotionModel.set_global_motion`):
+        each head's last layer, fed its own hidden features, is retargeted to the raw outputs."""
+        raw = self.similarity_raw(angle, scale, shift, centre)
+        shared = self.global_shared(self.features())  # (1, H)
+        for head, name in ((self.translation_head, "translation"), (self.rotation_head, "rotation"),
+                           (self.shear_head, "shear"), (self.scale_head, "scale")):
+            retarget_linear(head[-1], head[:-1](shared), raw[name].reshape(1, -1))
 
     def forward(self) -> MotionOutput:
         """Every frame's control points (see :class:`MotionOutput`); differentiable w.r.t. all parameters."""

@@ -3,6 +3,7 @@
 from ..runs.folder import CHECKPOINT_NAME
 from .config import (
     FITTERS,
+    GLOBAL_INITS,
     OPTIMIZERS,
     PASSES,
     PRESETS,
@@ -21,6 +22,7 @@ from .schedule import livesketch_lr_factor
 __all__ = [
     "CHECKPOINT_NAME",
     "FITTERS",
+    "GLOBAL_INITS",
     "GuidedView",
     "OPTIMIZERS",
     "OptimConfig",

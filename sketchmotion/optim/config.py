@@ -29,6 +29,8 @@ REGULARIZER_SCHEDULES = ("joint", "paper")
 """Values of :attr:`OptimConfig.regularizer_schedule`."""
 FITTERS = ("joint", "track")
 """Values of :attr:`OptimConfig.fitter`."""
+GLOBAL_INITS = ("rest", "register")
+"""Values of :attr:`OptimConfig.global_init`."""
 
 
 @dataclass
@@ -84,6 +86,13 @@ class OptimConfig:
     (:mod:`sketchmotion.optim.track`): recovers large motions of one stroke across others, where
     the joint fit stalls (``bench/track.py``). Needs target-video guidance; writes no checkpoint
     (a resumed run fits again)."""
+    global_init: Literal["rest", "register"] = "rest"
+    """Where the joint fit of a target clip starts. ``rest``: the network's own start (the rest pose).
+    ``register``: the whole drawing's similarity in every frame of the target, found by a search
+    (:mod:`sketchmotion.optim.register`), is set as the global path's start
+    (:meth:`~sketchmotion.motion.MotionModel.set_global_motion`), so a clip in which the drawing
+    travels far or turns is followed from the first step; the default of target fits
+    (:func:`apply_target_defaults`). Ignored by SDS and by the ``track`` fitter."""
     refine_steps: int = 1
     """Refinement-MLP updates per step (``paper`` schedule)."""
     refine_lr: float = 1e-3
@@ -113,6 +122,7 @@ class OptimConfig:
             (self.optimizer in OPTIMIZERS, f"optimizer must be one of {', '.join(OPTIMIZERS)}"),
             (self.regularizer_schedule in REGULARIZER_SCHEDULES, f"regularizer schedule must be one of {', '.join(REGULARIZER_SCHEDULES)}"),
             (self.fitter in FITTERS, f"fitter must be one of {', '.join(FITTERS)}"),
+            (self.global_init in GLOBAL_INITS, f"global-init must be one of {', '.join(GLOBAL_INITS)}"),
             (self.lr_local >= 0 and self.lr_global >= 0, "learning rates must be >= 0"),
             (self.checkpoint_every >= 1, "checkpoint-every must be >= 1"),
             (self.edge_start > 0 and self.edge_end > 0, "edge widths must be > 0"),
@@ -315,13 +325,15 @@ def apply_target_defaults(config: RunConfig) -> RunConfig:
     LiveSketch's rates are tuned for noisy SDS gradients: a global-path rate of 1e-4 moves the
     per-frame affine by a fraction of a pixel in a hundred steps. Against a known target the global
     path gets the local path's order of rate, the warm-up is short and one pass per step suffices
-    (the two passes only differ by their guidance scale, which a target does not have). Measured
-    with ``bench/recovery.py``.
+    (the two passes only differ by their guidance scale, which a target does not have), and the
+    global path starts at the target's whole-drawing motion found by search (``global_init``).
+    Measured with ``bench/recovery.py`` and ``bench/video_fit.py``.
     """
     optim = config.optim
     optim.passes = "single"
     optim.lr_global = 0.01
     optim.lr_delay_steps = 10
+    optim.global_init = "register"
     if config.motion_kind == "livesketch":
         optim.optimizer = "tensorwise-adam"
         optim.lr_local = 0.01
