@@ -124,6 +124,7 @@ def animate(
     fit: Annotated[Fit, typer.Option(help=FIT_HELP)] = Fit.content,
     method: Annotated[str, typer.Option(help="sds: Score Distillation through the prior (LiveSketch); video: sample ONE clip from the prior conditioned on the still sketch, then fit the strokes to it (far fewer UNet calls).")] = "sds",
     fitter: Annotated[str, typer.Option(help="How a target clip (--target, --method video) is fitted: joint (the motion network, all frames by the gradient of the image loss) or track (follow the clip frame by frame, each stroke placed by a search, then refine the points: recovers large motions of one stroke across others).")] = "joint",
+    global_init: Annotated[Optional[str], typer.Option(help="Where the joint fit of a target clip (--target, --method video) starts: register (the whole drawing's turn, scale and shift in every frame, found by a search; the default there) or rest (the rest pose).", show_default=False)] = None,
     strength: Annotated[float, typer.Option(help="--method video: SDEdit strength, the share of the schedule the still sketch is noised to (1 = from pure noise).", min=0.01, max=1.0)] = 0.8,
     sample_steps: Annotated[int, typer.Option(help="--method video: denoising steps of the whole schedule (strength x steps of them run).", min=1, max=1000)] = 25,
     sampler: Annotated[str, typer.Option(help="--method video: ddim or dpm (DPM-Solver++).")] = "ddim",
@@ -173,6 +174,10 @@ def animate(
             raise fail(f"--sampler must be one of {', '.join(SAMPLERS)}, got {sampler!r}")
         if fitter not in ("joint", "track"):
             raise fail(f"--fitter must be joint or track, got {fitter!r}")
+        if global_init is not None and global_init not in ("rest", "register"):
+            raise fail(f"--global-init must be rest or register, got {global_init!r}")
+        if global_init is not None and target is None and method != "video":
+            raise fail("--global-init sets where the fit of a target clip starts: use it with --target or --method video")
         if fitter == "track" and target is None and method != "video":
             raise fail("--fitter track fits a target clip: use it with --target or --method video")
         if method == "video" and (target is not None or not prompt or object_prompt):
@@ -192,6 +197,7 @@ def animate(
             "generation.strength": strength, "generation.steps": sample_steps, "generation.sampler": sampler,
             "optim.steps": steps, "optim.num_frames": frames, "optim.render_size": size, "optim.seed": seed,
             "optim.checkpoint_every": checkpoint_every, "optim.regularizer_schedule": schedule.value, "optim.fitter": fitter,
+            "optim.global_init": global_init,
             "optim.passes": passes.value if passes is not None else None,
             "optim.optimizer": optimizer.value if optimizer is not None else None,
             "optim.lr_local": lr_local, "optim.lr_global": lr_global,

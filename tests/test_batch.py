@@ -153,7 +153,8 @@ def test_ray_four_runs_over_two_workers_survive_a_killed_worker(ray_cluster, tin
     def kill_one_worker_mid_run(states):
         for state in states:
             seen_workers.add(state.worker)
-            if not killed and state.run is not None and state.step >= 3:  # a checkpoint at step 2 is on disk
+            # a checkpoint is on disk (they are written in the background, so a reported step can run ahead of them)
+            if not killed and state.run is not None and state.step >= 3 and (out / state.run / "checkpoint.pt").exists():
                 killed.append(state.worker)
                 os.kill(int(state.worker.rsplit(":", 1)[1]), signal.SIGKILL)
 

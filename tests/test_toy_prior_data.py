@@ -88,6 +88,11 @@ def test_model_defaults_fill_only_what_nobody_set(tmp_path):
     assert vocabulary_warning(str(folder), "a cat moving left").count("'cat'") == 1
     assert vocabulary_warning(str(folder), "moving LEFT") is None
     assert apply_model_defaults(RunConfig(), given=[])[1] == {}  # a hub id records nothing
+    # a run that fits a clip is weighed by the image loss: the preset's λ stay (the record's scale is for SDS)
+    for fitted in (base.with_overrides(method="video"), base.with_overrides(target="motion.npz")):
+        config, applied = apply_model_defaults(fitted)
+        assert config.losses.lambda_length == base.losses.lambda_length and "losses.lambda_length" not in applied
+        assert config.optim.num_frames == 8
 
 
 def test_ablate_runs_of_the_toy_take_its_native_clip():

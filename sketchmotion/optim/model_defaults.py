@@ -64,8 +64,9 @@ def apply_model_defaults(
     ``given``: the dotted names the user set (they win); ``preset_chosen``: the user named the
     preset, so the values it sets win too. A record's ``loss_weight_scale`` multiplies the LA and
     ARAP weights the preset chose (those the user gave are kept as given): the paper's λ balance
-    the SDS gradient of ModelScope's latents, and a smaller prior's gradient is smaller. Returns
-    ``(new config, the settings applied)``.
+    the SDS gradient of ModelScope's latents, and a smaller prior's gradient is smaller. A run that
+    fits a clip (``--method video``, ``--target``) is weighed by the image loss, not by the prior's
+    gradient, and keeps the preset's λ. Returns ``(new config, the settings applied)``.
     """
     given = set(given)
     preset_values = set(PRESETS[config.preset].settings()) if preset_chosen and config.preset in PRESETS else set()
@@ -73,7 +74,8 @@ def apply_model_defaults(
     applied = {key: value for key, value in model_settings(config.model, record).items()
                if key not in given and key not in preset_values}
     scale = record.get("loss_weight_scale")
-    if scale is not None:  # the preset's λ, rescaled to this prior's SDS gradient size (not the user's λ)
+    guided_by_sds = config.method == "sds" and not config.target  # a fitted clip is weighed by the image loss, not the prior
+    if scale is not None and guided_by_sds:  # the preset's λ, rescaled to this prior's SDS gradient size (not the user's λ)
         for key in _LOSS_WEIGHTS:
             if key not in given:
                 section, name = key.split(".")

@@ -18,7 +18,7 @@ that best covers its ink, by search rather than by gradient, so the fit starts t
 3. the candidate and shift of least distance win: in the first frame outright, in each later one
    with a cost for moving away from the previous frame's choice (``continuity``), so that of
    covers that fit about as well (a blurry frame, a drawing half out of the frame) the one
-   nearest the previous frame wins.
+   nearest the previous frame wins; a frame with (almost) no ink keeps the previous placement.
 
 Units: angles in radians (+ = clockwise on screen, y down, as :func:`~sketchmotion.geometry.affine.rotation_matrices`),
 scale a factor, shifts in canvas px (see :mod:`sketchmotion.conventions`). Cost: ``K`` candidate
@@ -59,6 +59,9 @@ class RegisterConfig:
     distance over the frame's ink energy: 0 = a perfect cover, 1 = nothing placed) gets
     ``continuity × ((Δθ / turn_unit)² + (Δ log s / log_scale_unit)² + (|Δt| / (shift_unit · size))²)``,
     so of covers that fit about as well the one nearest the previous frame wins (0: frames independent)."""
+    min_ink: float = 0.05
+    """A frame whose ink energy is below this share of the rest drawing's has nothing to register
+    (a blank or washed-out frame): it keeps the previous frame's placement (the first: the rest pose)."""
     turn_unit: float = 30.0
     """Degrees of turn between consecutive frames that cost ``continuity``."""
     log_scale_unit: float = 0.3
@@ -154,10 +157,16 @@ def register_similarity(sketch: Sketch, target: torch.Tensor, config: RegisterCo
         offsets = torch.arange(pad, dtype=torch.float32)
         offsets = torch.where(offsets >= pad // 2, offsets - pad, offsets)  # shift of each index, px in [-size, size)
         log_scales = scales.log()
+        identity = int(((angles == 0) & (scales == 1)).nonzero()[0])
+        rest_energy = float((drawn[identity] * drawn[identity]).sum())
         best, least = [], []
         for index in range(frames.shape[0]):  # one frame at a time: (K, pad, pad) floats in memory
-            cross = torch.fft.irfft2(conj * frame_f[index], s=(pad, pad))
             energy = (frames[index] * frames[index]).sum()
+            if float(energy) < config.min_ink * rest_energy:  # (almost) no ink: nothing to register, keep the previous placement
+                best.append(best[-1] if best else identity * pad * pad)
+                least.append(least[-1] if least else 1.0)
+                continue
+            cross = torch.fft.irfft2(conj * frame_f[index], s=(pad, pad))
             cost = (inside - 2.0 * cross + energy) / energy.clamp_min(1e-6)  # 0 = a perfect cover, 1 = no ink placed
             if best and config.continuity > 0:  # from the previous frame's choice
                 k0, y0, x0 = best[-1] // (pad * pad), (best[-1] // pad) % pad, best[-1] % pad

@@ -43,9 +43,18 @@ def _figure(width_in: float, height_in: float) -> Any:
         from matplotlib.figure import Figure
     except ImportError as exc:  # pragma: no cover - matplotlib is a dependency of the package
         raise MissingDependencyError("plots need matplotlib: pip install matplotlib") from exc
-    figure = Figure(figsize=(width_in, height_in), dpi=DPI, layout="constrained")
+    figure = Figure(figsize=(width_in, height_in), dpi=DPI)
     FigureCanvasAgg(figure)
     return figure
+
+
+def _layout(figure: Any, rows: int, cols: int) -> None:
+    """Fixed margins in inches (room for tick labels, panel titles and the suptitle): a third of
+    the time of matplotlib's constrained layout, whose text measuring made the two run pictures
+    cost ~2 s of every run."""
+    width, height = figure.get_size_inches()
+    figure.subplots_adjust(left=0.8 / width, right=1 - 0.15 / width, bottom=0.5 / height, top=1 - 0.55 / height,
+                           wspace=0.4, hspace=0.65 if rows > 1 else 0.2)
 
 
 def _grid(count: int) -> tuple[int, int]:
@@ -103,6 +112,7 @@ def losses_figure(history: Sequence[dict[str, Any]], title: str | None = None) -
     rows, cols = _grid(len(series))
     figure = _figure(4.0 * cols, 2.6 * rows)
     axes = figure.subplots(rows, cols, squeeze=False)
+    _layout(figure, rows, cols)
     for slot, (name, (steps, values)) in enumerate(series.items()):
         ax = axes[slot // cols][slot % cols]
         smooth = len(values) >= SMOOTH_FROM
@@ -159,6 +169,7 @@ def motion_figure(animation: Animation, title: str | None = None) -> Any:
     rows, cols = _grid(len(series))
     figure = _figure(4.0 * cols, 2.6 * rows)
     axes = figure.subplots(rows, cols, squeeze=False)
+    _layout(figure, rows, cols)
     for slot, (name, (frames, values)) in enumerate(series.items()):
         ax = axes[slot // cols][slot % cols]
         ax.plot(frames, values, color="#c2410a", marker="o", markersize=3, linewidth=1.2)
