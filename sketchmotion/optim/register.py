@@ -35,7 +35,7 @@ import torch.nn.functional as F
 
 from ..errors import InputError
 from ..geometry.affine import rotation_matrices
-from ..render import rasterize
+from ..render import gaussian_blur, rasterize
 from ..svg.sketch import Sketch
 
 @dataclass
@@ -92,18 +92,6 @@ class Similarity:
         return centre + (points - centre) @ linear.transpose(-1, -2) + self.shift.to(points)[:, None, :]
 
 
-def _gaussian_blur(images: torch.Tensor, sigma: float) -> torch.Tensor:
-    """``(N, H, W)`` -> the same, blurred by a separable Gaussian of ``sigma`` px (zero outside)."""
-    if sigma <= 0:
-        return images
-    radius = max(1, int(math.ceil(3 * sigma)))
-    x = torch.arange(-radius, radius + 1, dtype=images.dtype, device=images.device)
-    kernel = torch.exp(-0.5 * (x / sigma) ** 2)
-    kernel = kernel / kernel.sum()
-    out = F.conv2d(images[:, None], kernel.view(1, 1, 1, -1), padding=(0, radius))
-    return F.conv2d(out, kernel.view(1, 1, -1, 1), padding=(radius, 0))[:, 0]
-
-
 def _ink(frames: torch.Tensor, size: int) -> torch.Tensor:
     """``(F, 3, H, W)`` RGB in [0, 1] -> ``(F, size, size)`` ink coverage (area-downsampled when larger)."""
     ink = 1.0 - frames.float().mean(dim=1, keepdim=True)
@@ -145,8 +133,8 @@ def register_similarity(sketch: Sketch, target: torch.Tensor, config: RegisterCo
     candidates = centre + (rest - centre) @ linear.transpose(-1, -2)  # (K, P, 2)
     with torch.no_grad():
         drawn = rasterize(candidates, sketch.segments, sketch.segment_widths.float(), size, canvas_size=sketch.canvas_size)
-        drawn = _gaussian_blur(drawn.float().clamp(0.0, 1.0), config.blur)  # (K, S, S)
-        frames = _gaussian_blur(_ink(target.detach().cpu(), size), config.blur)  # (F, S, S)
+        drawn = gaussian_blur(drawn.float().clamp(0.0, 1.0), config.blur)  # (K, S, S)
+        frames = gaussian_blur(_ink(target.detach().cpu(), size), config.blur)  # (F, S, S)
         pad = 2 * size  # linear (not circular) correlation: shifts of up to a whole frame each way
         spectrum = lambda images: torch.fft.rfft2(images, s=(pad, pad))  # noqa: E731
         candidate_f, frame_f = spectrum(drawn), spectrum(frames)

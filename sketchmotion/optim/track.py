@@ -40,7 +40,7 @@ import torch.nn.functional as F
 
 from ..errors import ConfigError, InputError
 from ..geometry.bezier import cubic_points
-from ..render import coverage_to_rgb, rasterize
+from ..render import coverage_to_rgb, gaussian_blur, rasterize
 from ..svg.sketch import Sketch
 from .config import OptimConfig
 from .loop import OptimResult, Regularizer, StepInfo, _check_finite, _merge, optimise
@@ -145,24 +145,20 @@ def ink_field(frames: torch.Tensor, threshold: float = 0.5, sigma: float = 1.0) 
     of a line's width and would let a stroke lie anywhere in it.) ``frames``: ``(F, 3, H, W)`` RGB
     in [0, 1], ink over white. Not differentiable.
     """
-    coverage = (1.0 - frames.detach().float().mean(dim=1, keepdim=True)).clamp(0.0, 1.0)  # (F, 1, H, W)
-    radius = max(1, int(math.ceil(3.0 * sigma)))
-    offsets = torch.arange(-radius, radius + 1, dtype=torch.float32, device=frames.device)
-    kernel = torch.exp(-0.5 * (offsets / sigma).square())
-    kernel = kernel / kernel.sum()
-    blurred = F.conv2d(F.conv2d(coverage, kernel.view(1, 1, 1, -1), padding=(0, radius)), kernel.view(1, 1, -1, 1), padding=(radius, 0))
-    padded = F.pad(blurred[:, 0], (1, 1, 1, 1))
+    coverage = (1.0 - frames.detach().float().mean(dim=1)).clamp(0.0, 1.0)  # (F, H, W)
+    blurred = gaussian_blur(coverage, sigma)  # (F, H, W)
+    padded = F.pad(blurred, (1, 1, 1, 1))
     height, width = blurred.shape[-2:]
 
     def neighbour(dy: int, dx: int) -> torch.Tensor:
         return padded[:, 1 + dy : 1 + dy + height, 1 + dx : 1 + dx + width]
 
-    centre = blurred[:, 0]
+    centre = blurred
     ridge = torch.zeros_like(centre, dtype=torch.bool)
     for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
         before, after = neighbour(-dy, -dx), neighbour(dy, dx)
         ridge |= ((centre > before) & (centre >= after)) | ((centre >= before) & (centre > after))
-    ridge &= coverage[:, 0] >= threshold
+    ridge &= coverage >= threshold
     middle = torch.where(ridge, 0.0, 1.0)[:, None].expand(-1, 3, -1, -1)  # middle lines as black ink over white
     return ink_distance(middle, 0.5)
 

@@ -3,11 +3,13 @@
 * :func:`rasterize` ``(points (F, P, 2), segments, widths, size) -> (F, size, size)`` coverage;
 * :func:`coverage_to_rgb` ``(F, H, W) -> (F, 3, H, W)`` black ink over white;
 * :class:`Rasterizer`, the ``nn.Module`` twin built from a :class:`~sketchmotion.svg.sketch.Sketch`;
-* :func:`rasterize_dense`, the unculled reference it is tested and benchmarked against.
+* :func:`rasterize_dense`, the unculled reference it is tested and benchmarked against;
+* :func:`gaussian_blur`, the separable blur the fitters' searches read coverage through.
 
 Exported images still go through the SVG renderer (:mod:`sketchmotion.svg.render`).
 """
 
+from .blur import gaussian_blur
 from .module import Rasterizer, coverage_to_rgb
 from .polyline import Polyline, infer_segment_stroke, sample_polyline
 from .profile import stroke_coverage
@@ -18,6 +20,7 @@ __all__ = [
     "Polyline",
     "Rasterizer",
     "coverage_to_rgb",
+    "gaussian_blur",
     "infer_segment_stroke",
     "rasterize",
     "rasterize_dense",
