@@ -311,7 +311,6 @@ def animate(
     from .writers import check_outputs
 
     config.optim.validate()
-    import math
 
     if not (isinstance(config.fps, (int, float)) and math.isfinite(config.fps) and config.fps > 0):
         raise ConfigError(f"fps must be a finite number > 0, got {config.fps!r}")  # before anything is loaded

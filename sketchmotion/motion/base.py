@@ -11,7 +11,7 @@ import torch
 from torch import nn
 
 from ..conventions import REFERENCE_CANVAS
-from ..geometry.affine import apply_affine
+from ..geometry.affine import apply_affine, rotation_matrices
 from ..svg.sketch import Sketch
 from .config import MotionConfig
 
@@ -129,8 +129,6 @@ class MotionModel(nn.Module, abc.ABC):
             Each object's affine acts about its own centre ``c_o``, so its shift is
             ``t + (I − s R)(c − c_o)``. A component whose weight is 0 cannot move: its raw value is 0.
         """
-        from ..geometry.affine import rotation_matrices
-
         cfg = self.config
         dtype, device = self.rest.dtype, self.rest.device
         angle, scale = angle.to(device, dtype), scale.to(device, dtype)
@@ -151,15 +149,16 @@ class MotionModel(nn.Module, abc.ABC):
             "scale": raw((scale - 1.0)[:, None, None].expand(-1, objects, 2), cfg.scale_weight),
         }
 
+    @abc.abstractmethod
     def set_global_motion(self, angle: torch.Tensor, scale: torch.Tensor, shift: torch.Tensor, centre: torch.Tensor) -> None:
         """Start the global path at a whole-drawing similarity per frame (:meth:`similarity_raw`'s arguments).
 
         Each network retargets the last layer of its global heads by the least change of weights and
         bias that makes its outputs the raw values of :meth:`similarity_raw` (:func:`retarget_linear`);
         everything before that layer and the whole local path are untouched, so the network goes on
-        learning from there. ``model().affine`` then equals the similarity up to rounding.
+        learning from there. ``model().affine`` then equals the similarity up to rounding. Abstract:
+        every network defines it for its own heads (as it defines :meth:`forward`).
         """
-        raise NotImplementedError(f"the {self.kind or type(self).__name__} network cannot start at a given global motion")
 
     def centred_input(self) -> torch.Tensor:
         """``(P, 2)`` network input: rest points minus the centre, in 256-px units (or / canvas, see config)."""

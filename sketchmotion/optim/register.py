@@ -95,9 +95,10 @@ class Similarity:
 def _ink(frames: torch.Tensor, size: int) -> torch.Tensor:
     """``(F, 3, H, W)`` RGB in [0, 1] -> ``(F, size, size)`` ink coverage (area-downsampled when larger)."""
     ink = 1.0 - frames.float().mean(dim=1, keepdim=True)
-    if ink.shape[-1] != size or ink.shape[-2] != size:
-        ink = F.interpolate(ink, size=(size, size), mode="area" if ink.shape[-1] > size else "bilinear",
-                            **({} if ink.shape[-1] > size else {"align_corners": False}))
+    if ink.shape[-1] > size:
+        ink = F.interpolate(ink, size=(size, size), mode="area")
+    elif ink.shape[-1] < size:
+        ink = F.interpolate(ink, size=(size, size), mode="bilinear", align_corners=False)
     return ink[:, 0].clamp(0.0, 1.0)
 
 

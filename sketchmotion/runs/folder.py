@@ -182,13 +182,11 @@ class CheckpointWriter:
         return self
 
     def __exit__(self, kind, exc, traceback) -> None:
-        if exc is None:
+        try:
             self.wait()
-        else:
-            try:
-                self.wait()
-            except BaseException:  # the error already propagating wins
-                pass
+        except BaseException:
+            if exc is None:
+                raise  # else the error already propagating wins
 
 
 def append_json_line(path: str | os.PathLike, record: Mapping[str, Any]) -> None:
