@@ -388,15 +388,61 @@ def _train_toy_prior(args: argparse.Namespace) -> Path:
     return train_toy_prior(args.directory, config)
 
 
+def _refine_toy_decoder(args: argparse.Namespace) -> Path:
+    from .toy_prior.train import refine_toy_decoder
+
+    sources = args.sources or [str(folder) for folder in _default_toy_sources()]
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    source = _toy_folder(args.source)
+    return refine_toy_decoder(source, args.directory, sources=sources, steps=args.steps, clips=args.clips, seed=args.seed)
+
+
+def _finetune_toy_prior(args: argparse.Namespace) -> Path:
+    from .toy_prior.train import FinetuneConfig, finetune_toy_prior
+
+    sources = args.sources or [str(folder) for folder in _default_toy_sources()]
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    source = _toy_folder(args.source)
+    config = FinetuneConfig(seed=args.seed, minutes=args.minutes, steps=args.steps, clips=args.clips,
+                            focus_clips=args.focus_clips, sources=sources)
+    return finetune_toy_prior(source, args.directory, config)
+
+
+def _toy_folder(name: str) -> Path:
+    """``--from``: ``toy`` (the shipped prior) or a trained toy-layout folder; a one-line error otherwise."""
+    source = toy_model_path() if str(name) == "toy" else Path(name)
+    if not (source / "sketchmotion.json").is_file() or not (source / "vae").is_dir():
+        raise InputError(f"{source} is not a toy-prior folder (it needs vae/ and sketchmotion.json)")
+    return source
+
+
 def _default_toy_sources() -> list[Path]:
     """``examples/`` of this checkout, and the shared corpus beside it when present."""
     root = Path(__file__).resolve().parent.parent
     return [folder for folder in (root / "examples", root.parent / "shared" / "sketches" / "livesketch") if folder.is_dir()]
 
 
+def _toy_command(commands, name: str, help_text: str, description: str, *, seed: int, derived: bool) -> argparse.ArgumentParser:
+    """A toy-prior subcommand with the options every one has: DIR, ``--seed``, ``--threads``,
+    ``--sources`` and, for one that starts from a trained folder (``derived``), ``--from``."""
+    command = commands.add_parser(name, help=help_text, description=description)
+    command.add_argument("directory", metavar="DIR", type=Path,
+                         help="output folder (created or replaced" + ("; may be --from)" if derived else ")"))
+    if derived:
+        command.add_argument("--from", dest="source", default="toy", help="the trained toy-layout folder (default: the shipped toy)")
+    command.add_argument("--seed", type=int, default=seed, help=f"seed of data, initialisation and noise (default {seed})")
+    command.add_argument("--threads", type=int, default=1, help="torch threads (default 1; 0 = torch's default)")
+    command.add_argument("--sources", nargs="*", default=None,
+                         help="folders of training sketches (default: examples/ and ../shared/sketches/livesketch)")
+    return command
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m sketchmotion.testing {tiny-model,tiny-clip,tiny-xclip} DIR [--seed N]``, or
-    ``python -m sketchmotion.testing train-toy-prior DIR [--minutes N] [--steps N] [--seed S]``."""
+    ``python -m sketchmotion.testing train-toy-prior DIR [--minutes N] [--steps N] [--seed S]``, then
+    ``refine-toy-decoder`` / ``finetune-toy-prior DIR [--from FOLDER]`` (each ``--help``)."""
     parser = argparse.ArgumentParser(prog="python -m sketchmotion.testing", description=__doc__.split("\n\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
     for name, (_, help_text) in _FACTORIES.items():
@@ -406,21 +452,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         if name == "tiny-model":
             command.add_argument("--family", choices=TINY_FAMILIES, default="modelscope",
                                  help="prior family and folder layout (default modelscope)")
-    train = commands.add_parser(
-        "train-toy-prior", help="train the toy text-to-video prior into DIR",
-        description="Train the toy text-to-video prior (the one shipped in sketchmotion/toy_prior/model) into DIR.",
-    )
-    train.add_argument("directory", metavar="DIR", type=Path, help="output folder (created or replaced)")
+    train = _toy_command(commands, "train-toy-prior", "train the toy text-to-video prior into DIR",
+                         "Train the toy text-to-video prior (the one shipped in sketchmotion/pretrained/toy_model) into DIR.",
+                         seed=0, derived=False)
     train.add_argument("--minutes", type=float, default=75.0, help="time budget of the UNet training (default 75)")
     train.add_argument("--steps", type=int, default=None, help="exact number of UNet steps (overrides --minutes)")
-    train.add_argument("--seed", type=int, default=0, help="seed of data, initialisation and noise (default 0)")
-    train.add_argument("--threads", type=int, default=1, help="torch threads (default 1; 0 = torch's default)")
-    train.add_argument("--sources", nargs="*", default=None,
-                       help="folders of training sketches (default: examples/ and ../shared/sketches/livesketch)")
+    refine = _toy_command(commands, "refine-toy-decoder", "refine the decoder of a trained toy prior into DIR",
+                          "Train the VAE decoder of a toy prior alone (encoder, UNet and text encoder unchanged) into DIR.",
+                          seed=1, derived=True)
+    refine.add_argument("--steps", type=int, default=3000, help="decoder steps (default 3000)")
+    refine.add_argument("--clips", type=int, default=2000, help="fresh training clips (default 2000)")
+    finetune = _toy_command(commands, "finetune-toy-prior", "fine-tune a trained toy prior's UNet and text encoder into DIR",
+                            "Fine-tune a trained toy prior's UNet and text encoder on fresh clips, spins over-sampled "
+                            "(VAE unchanged), into DIR.", seed=7, derived=True)
+    finetune.add_argument("--minutes", type=float, default=35.0, help="time budget (default 35)")
+    finetune.add_argument("--steps", type=int, default=None, help="exact number of steps (overrides --minutes)")
+    finetune.add_argument("--clips", type=int, default=6000, help="fresh clips of the whole vocabulary (default 6000)")
+    finetune.add_argument("--focus-clips", type=int, default=3000, help="fresh clips of the spins alone (default 3000)")
     args = parser.parse_args(argv)
     try:
         if args.command == "train-toy-prior":
             path = _train_toy_prior(args)
+        elif args.command == "refine-toy-decoder":
+            path = _refine_toy_decoder(args)
+        elif args.command == "finetune-toy-prior":
+            path = _finetune_toy_prior(args)
         else:
             extra = {"family": args.family} if args.command == "tiny-model" else {}
             path = _FACTORIES[args.command][0](args.directory, seed=args.seed, **extra)

@@ -1,5 +1,6 @@
 """The toy prior's vocabulary, tokenizer, clip recipe and the global-motion measure (no weights)."""
 
+import json
 import math
 from pathlib import Path
 
@@ -113,11 +114,82 @@ def test_training_writes_a_loadable_modelscope_folder(tmp_path):
     from sketchmotion.pretrained import load_text_to_video, model_defaults
     from sketchmotion.toy_prior.train import TOY_DEFAULTS, TrainConfig, train_toy_prior
 
-    config = TrainConfig(train_clips=16, eval_clips=8, vae_steps=2, vae_batch=4, steps=3, batch=4, eval_every=1000,
+    config = TrainConfig(train_clips=16, eval_clips=8, vae_steps=2, vae_batch=4, decoder_steps=2, decoder_batch=4, steps=3, batch=4,
+                         eval_every=1000,
                          sources=[str(Path(__file__).resolve().parents[1] / "examples")])
     folder = train_toy_prior(tmp_path / "toy", config, log=lambda message: None)
     components = load_text_to_video(folder, device="cpu")
     assert components.tokenizer.model_max_length == 8 and components.unet.config.sample_size == 8
     record = model_defaults(folder)
     assert record["optim"] == TOY_DEFAULTS["optim"] and record["training"]["steps"] == 3
-    assert 0.0 <= record["training"]["heldout_accuracy"] <= 1.0
+    assert 0.0 <= record["training"]["heldout_accuracy"] <= 1.0 and record["training"]["decoder"]["steps"] == 2
+
+
+def test_decoder_refinement_trains_the_decoder_alone_and_keeps_every_latent():
+    """The encoder's weights (so every latent the UNet learned and SDS encodes) stay bit for bit;
+    the decoder's reconstruction of the frames it trained on improves."""
+    from diffusers import AutoencoderKL
+
+    from sketchmotion.testing import toy_model_path
+    from sketchmotion.toy_prior.data import load_shapes, make_clips
+    from sketchmotion.toy_prior.train import reconstruction_error, refine_decoder
+
+    generator = torch.Generator().manual_seed(0)
+    coverage, _ = make_clips(load_shapes([Path(__file__).resolve().parents[1] / "examples"]), 6, num_frames=4, size=64,
+                             generator=generator)
+    vae = AutoencoderKL.from_pretrained(toy_model_path() / "vae")
+    encoder = {name: p.clone() for name, p in vae.named_parameters() if not name.startswith(("decoder.", "post_quant_conv."))}
+    decoder = {name: p.clone() for name, p in vae.named_parameters() if name.startswith("decoder.")}
+    before = reconstruction_error(vae, coverage)
+    refine_decoder(vae, coverage, steps=30, batch=4, lr=3e-3, generator=generator, log=lambda message: None)
+    after = reconstruction_error(vae, coverage)
+    params = dict(vae.named_parameters())
+    assert all(torch.equal(params[name], value) for name, value in encoder.items())
+    assert any(not torch.equal(params[name], value) for name, value in decoder.items())
+    assert all(p.requires_grad for p in vae.parameters())  # the freeze is undone
+    assert after < 0.95 * before
+
+
+def test_refine_toy_decoder_command_writes_a_folder_with_only_the_vae_changed(tmp_path):
+    from sketchmotion.pretrained import load_text_to_video, model_defaults
+    from sketchmotion.testing import main, toy_model_path
+
+    out = tmp_path / "toy"
+    examples = str(Path(__file__).resolve().parents[1] / "examples")
+    assert main(["refine-toy-decoder", str(out), "--steps", "3", "--clips", "4", "--sources", examples]) == 0
+    shipped = toy_model_path()
+    for part in ("unet", "text_encoder", "tokenizer", "scheduler"):
+        for file in (shipped / part).iterdir():
+            assert (out / part / file.name).read_bytes() == file.read_bytes(), file
+    record = model_defaults(out)
+    assert record["training"]["decoder"]["steps"] == 3 and record["vocabulary"] == model_defaults(shipped)["vocabulary"]
+    assert load_text_to_video(out, device="cpu").vae is not None
+    assert "_name_or_path" not in json.loads((out / "vae" / "config.json").read_text())
+
+
+@pytest.mark.slow  # ~50-100 s on 2 cores (the held-out check before and after): make test-slow
+def test_finetune_toy_prior_command_changes_the_unet_and_text_encoder_only(tmp_path):
+    from sketchmotion.pretrained import load_text_to_video, model_defaults
+    from sketchmotion.testing import main, toy_model_path
+
+    out = tmp_path / "toy"
+    examples = str(Path(__file__).resolve().parents[1] / "examples")
+    assert main(["finetune-toy-prior", str(out), "--steps", "2", "--clips", "8", "--focus-clips", "4", "--sources", examples]) == 0
+    shipped = toy_model_path()
+    for part in ("vae", "tokenizer", "scheduler"):
+        for file in (shipped / part).iterdir():
+            assert (out / part / file.name).read_bytes() == file.read_bytes(), file
+    assert (out / "unet" / "diffusion_pytorch_model.safetensors").read_bytes() != (shipped / "unet" / "diffusion_pytorch_model.safetensors").read_bytes()
+    assert "_name_or_path" not in json.loads((out / "unet" / "config.json").read_text())
+    record = model_defaults(out)["training"]["finetune"]
+    assert record["steps"] == 2 and record["config"]["focus"] == ["rotate"] and 0 <= record["heldout_accuracy_after"] <= 1
+    assert load_text_to_video(out, device="cpu").unet is not None
+
+
+def test_toy_prior_commands_refuse_a_folder_that_is_not_a_toy_prior(tmp_path, capsys):
+    from sketchmotion.testing import main
+
+    for command in ("finetune-toy-prior", "refine-toy-decoder"):
+        assert main([command, str(tmp_path / "x"), "--from", str(tmp_path / "missing")]) == 2
+        assert "is not a toy-prior folder" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()

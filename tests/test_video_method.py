@@ -70,6 +70,27 @@ def test_sampling_is_seeded_and_conditioned_on_the_still_sketch():
     assert near < far
 
 
+def test_the_first_frame_is_anchored_at_the_sketch():
+    """With anchor_first (the default) the clip's first frame is the still sketch's VAE round trip,
+    however strongly the others were noised; without it the first frame is sampled too."""
+    from sketchmotion.pipeline import still_clip
+    from sketchmotion.pretrained import load_text_to_video
+    from sketchmotion.svg.reader import load_sketch
+
+    components = load_text_to_video("toy", "cpu")
+    still = still_clip(load_sketch(HORSE), 8, 64)
+    with torch.no_grad():
+        latents = components.vae.encode(still[:1] * 2 - 1).latent_dist.mean
+        round_trip = ((components.vae.decode(latents).sample + 1) / 2).clamp(0, 1)[0]
+    for sampler in ("ddim", "dpm"):
+        anchored = VideoGenerator(components, "spinning clockwise", config=GenerationConfig(strength=1.0, steps=6, sampler=sampler))
+        clip = anchored.sample(still, torch.Generator().manual_seed(0))
+        assert (clip[0] - round_trip).abs().max() < 1e-3, sampler
+        assert (clip[1:] - round_trip).abs().mean() > 0.02  # the other frames were sampled
+    free = VideoGenerator(components, "spinning clockwise", config=GenerationConfig(strength=1.0, steps=6, anchor_first=False))
+    assert (free.sample(still, torch.Generator().manual_seed(0))[0] - round_trip).abs().mean() > 0.02
+
+
 def test_bad_generation_settings(tmp_path):
     with pytest.raises(ConfigError, match="strength"):
         GenerationConfig(strength=0.0)

@@ -5,7 +5,11 @@ SDEdit (Meng et al. 2022) on video latents: the still clip (the sketch's rest po
 ``strength`` of the scheduler's schedule, then denoised with classifier-free guidance in
 ``steps`` steps of a diffusers scheduler (DDIM or DPM-Solver++, built from the model's own
 scheduler config; a flow-matching prior uses the flow Euler sampler or UniPC with flow sigmas)
-and decoded. Every family goes through its :class:`~.prior.VideoPrior` (encode, denoiser call,
+and decoded. With ``anchor_first`` (the default) the first frame is the sketch itself: after
+every step the first latent frame is replaced by the still frame's latents noised to the next
+step's level (the replacement method of conditional sampling, Ho et al. 2022, "Video Diffusion
+Models", §3.1), so the clip starts at the drawing and its later frames are sampled as the
+continuation of it that the prompt asks for. Every family goes through its :class:`~.prior.VideoPrior` (encode, denoiser call,
 decode); a non-square model gets the sketch letter-boxed and the clip comes back as its centre square. Cost: ``strength × steps`` guided UNet calls and one encode and
 decode, no VAE backward; the optimiser then fits the strokes to the clip with target-video
 guidance (``animate --method video``).
@@ -43,6 +47,8 @@ class GenerationConfig:
     """Classifier-free guidance scale of the sampler (ModelScope's pipeline default is 9)."""
     sampler: str = "ddim"
     """One of :data:`SAMPLERS`."""
+    anchor_first: bool = True
+    """Keep the first frame at the still sketch (module docstring); False: every frame is sampled."""
 
     def __post_init__(self) -> None:
         self.validate()
@@ -139,10 +145,14 @@ class VideoGenerator:
         if hasattr(scheduler, "set_begin_index"):
             scheduler.set_begin_index(len(scheduler.timesteps) - calls)
         x = self._noised(video, noise, timesteps[:1])
-        for t in timesteps:
+        for index, t in enumerate(timesteps):
             out = prior.call_denoiser(torch.cat([x, x]), t.reshape(1), self.text_embeddings).float()
             uncond, cond = out.chunk(2)
             guided = classifier_free_guidance(uncond, cond, cfg.guidance_scale)
             x = scheduler.step(guided, t, x, generator=generator).prev_sample
+            if cfg.anchor_first:  # the first latent frame back at the still sketch, at the next step's noise level
+                following = timesteps[index + 1:index + 2]
+                first = video[:, :, :1] if len(following) == 0 else self._noised(video[:, :, :1], noise[:, :, :1], following)
+                x = torch.cat([first.to(x.dtype), x[:, :, 1:]], dim=2)
         frames = prior.decode(x)  # (F, 3, H, W)
         return unletterbox(frames).cpu()
