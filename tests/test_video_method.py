@@ -91,6 +91,16 @@ def test_the_first_frame_is_anchored_at_the_sketch():
     assert (free.sample(still, torch.Generator().manual_seed(0))[0] - round_trip).abs().mean() > 0.02
 
 
+def test_no_anchor_first_reaches_the_run_config(tmp_path):
+    run_dir = tmp_path / "run"
+    done = runner.invoke(app, ["animate", str(HORSE), "moving left", "--model", "toy", "--method", "video", "--no-anchor-first",
+                               "--sample-steps", "4", "--steps", "1", "--device", "cpu", "--run-dir", str(run_dir),
+                               "-o", str(tmp_path / "out.gif")])
+    assert done.exit_code == 0, done.output
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["generation"]["anchor_first"] is False and config["generation"]["steps"] == 4
+
+
 def test_bad_generation_settings(tmp_path):
     with pytest.raises(ConfigError, match="strength"):
         GenerationConfig(strength=0.0)
