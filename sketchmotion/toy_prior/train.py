@@ -191,6 +191,17 @@ def reconstruction_error(vae, coverage: torch.Tensor, batch: int = 256) -> float
     return total / frames.shape[0]
 
 
+def _clips_on_one_thread(shapes, count: int, **kwargs) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`~.data.make_clips` on one torch thread (the rasterizer's small per-clip calls are
+    fastest, ~10x, there), the caller's thread count restored after."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return make_clips(shapes, count, **kwargs)
+    finally:
+        torch.set_num_threads(threads)
+
+
 def refine_decoder(vae, coverage: torch.Tensor, *, steps: int, batch: int, lr: float, generator: torch.Generator, log) -> None:
     """Train the decoder (and ``post_quant_conv``) of ``vae`` alone on frames of ``coverage (N, F, H, W)``
     uint8: posterior samples of the frozen encoder in, the ink-weighted MSE out; AdamW, warm-up
@@ -199,7 +210,8 @@ def refine_decoder(vae, coverage: torch.Tensor, *, steps: int, batch: int, lr: f
     draws blobs, and this is what ``--method video`` sees of a sampled clip."""
     frames = coverage.reshape(-1, *coverage.shape[-2:])
     params = list(vae.decoder.parameters()) + list(vae.post_quant_conv.parameters())
-    frozen = [p for p in vae.parameters() if all(p is not q for q in params)]
+    trained = {id(p) for p in params}
+    frozen = [p for p in vae.parameters() if id(p) not in trained]
     for p in frozen:
         p.requires_grad_(False)
     optimizer = torch.optim.AdamW(params, lr=lr)
@@ -275,12 +287,10 @@ def train_toy_prior(out: str | Path, config: TrainConfig, log: Callable[[str], N
     log(f"sketches: {len(shapes)} for training, {len(held_out)} held out ({', '.join(s.name for s in held_out)})")
 
     start = time.time()
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # the rasterizer's small per-clip calls are fastest (10x) on one thread
-    coverage, labels = make_clips(shapes, config.train_clips, num_frames=config.num_frames, size=config.size, generator=generator)
-    eval_coverage, eval_labels = make_clips(held_out or shapes, config.eval_clips, num_frames=config.num_frames,
-                                            size=config.size, generator=generator, random_fraction=0.0)
-    torch.set_num_threads(threads)
+    coverage, labels = _clips_on_one_thread(shapes, config.train_clips, num_frames=config.num_frames, size=config.size,
+                                            generator=generator)
+    eval_coverage, eval_labels = _clips_on_one_thread(held_out or shapes, config.eval_clips, num_frames=config.num_frames,
+                                                      size=config.size, generator=generator, random_fraction=0.0)
     log(f"clips: {len(labels)} training, {len(eval_labels)} held out, in {time.time() - start:.0f} s")
 
     vae, unet, text_encoder, scheduler = build_models(config)
@@ -346,8 +356,6 @@ def refine_toy_decoder(source: str | Path, out: str | Path, *, sources: list[str
     ``source``; written atomically). Only ``vae/`` changes; the UNet, text encoder and every latent
     stay as they were. The record (:data:`DEFAULTS_FILE`) gets ``training.decoder``: steps, seed and
     the held-out reconstruction error before and after. Returns the folder."""
-    import shutil
-
     from diffusers import AutoencoderKL
 
     source, out = Path(source), Path(out)
@@ -356,11 +364,9 @@ def refine_toy_decoder(source: str | Path, out: str | Path, *, sources: list[str
     generator = torch.Generator().manual_seed(seed)
     folders = [Path(p) for p in sources]
     shapes, held_out = load_shapes(folders), load_shapes(folders, held_out=True)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # the rasterizer's small per-clip calls are fastest on one thread
-    coverage, _ = make_clips(shapes, clips, num_frames=num_frames, size=size, generator=generator)
-    eval_coverage, _ = make_clips(held_out or shapes, 64, num_frames=num_frames, size=size, generator=generator, random_fraction=0.0)
-    torch.set_num_threads(threads)
+    clip = dict(num_frames=num_frames, size=size, generator=generator)
+    coverage, _ = _clips_on_one_thread(shapes, clips, **clip)
+    eval_coverage, _ = _clips_on_one_thread(held_out or shapes, 64, random_fraction=0.0, **clip)
     vae = AutoencoderKL.from_pretrained(source / "vae")
     before = reconstruction_error(vae, eval_coverage)
     log(f"{len(coverage)} clips; held-out reconstruction error {before:.4f}")
@@ -369,14 +375,7 @@ def refine_toy_decoder(source: str | Path, out: str | Path, *, sources: list[str
     log(f"held-out reconstruction error {before:.4f} -> {after:.4f}")
     record.setdefault("training", {})["decoder"] = dict(steps=steps, clips=clips, seed=seed, heldout_error_before=round(before, 4),
                                                         heldout_error_after=round(after, 4))
-    with atomic_dir(out) as tmp:
-        for item in source.iterdir():
-            if item.name != "vae":
-                (shutil.copytree if item.is_dir() else shutil.copy2)(item, tmp / item.name)
-        vae.save_pretrained(tmp / "vae")
-        _drop_local_path(tmp / "vae" / "config.json")
-        (tmp / DEFAULTS_FILE).write_text(json.dumps(record, indent=2) + "\n")
-    return out
+    return _write_derived(source, out, {"vae": vae}, record)
 
 
 def finetune_toy_prior(source: str | Path, out: str | Path, config: FinetuneConfig,
@@ -391,8 +390,6 @@ def finetune_toy_prior(source: str | Path, out: str | Path, config: FinetuneConf
     is untouched, so every latent stays the same. The record (:data:`DEFAULTS_FILE`) gets
     ``training.finetune``: the config, steps, minutes and the held-out denoising-classification
     accuracy before and after. Returns the folder."""
-    import shutil
-
     from ..pretrained import load_text_to_video
 
     source, out = Path(source), Path(out)
@@ -403,15 +400,11 @@ def finetune_toy_prior(source: str | Path, out: str | Path, config: FinetuneConf
     folders = [Path(p) for p in config.sources]
     shapes, held_out = load_shapes(folders), load_shapes(folders, held_out=True)
     focus = [motion for motion in MOTIONS if motion.kind in config.focus]
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # the rasterizer's small per-clip calls are fastest on one thread
-    coverage, labels = make_clips(shapes, config.clips, num_frames=num_frames, size=size, generator=generator)
-    focus_coverage, focus_labels = make_clips(shapes, config.focus_clips, num_frames=num_frames, size=size,
-                                              generator=generator, motions=focus)
+    clip = dict(num_frames=num_frames, size=size, generator=generator)
+    coverage, labels = _clips_on_one_thread(shapes, config.clips, **clip)
+    focus_coverage, focus_labels = _clips_on_one_thread(shapes, config.focus_clips, motions=focus, **clip)
     focus_labels = torch.tensor([MOTIONS.index(focus[int(label)]) for label in focus_labels])
-    eval_coverage, eval_labels = make_clips(held_out or shapes, config.eval_clips, num_frames=num_frames, size=size,
-                                            generator=generator, random_fraction=0.0)
-    torch.set_num_threads(threads)
+    eval_coverage, eval_labels = _clips_on_one_thread(held_out or shapes, config.eval_clips, random_fraction=0.0, **clip)
     components = load_text_to_video(source, device="cpu")
     vae, unet, text_encoder, tokenizer, scheduler = (components.vae, components.unet, components.text_encoder,
                                                      components.tokenizer, components.scheduler)
@@ -453,20 +446,24 @@ def finetune_toy_prior(source: str | Path, out: str | Path, config: FinetuneConf
     log(f"done: {step} steps, held-out accuracy {before:.3f} -> {after:.3f}")
     record.setdefault("training", {})["finetune"] = dict(config=asdict(config), steps=step, minutes=round((time.time() - start) / 60, 1),
                                                          heldout_accuracy_before=before, heldout_accuracy_after=after)
+    return _write_derived(source, out, {"unet": unet, "text_encoder": text_encoder}, record)
+
+
+def _write_derived(source: Path, out: Path, models: dict, record: dict) -> Path:
+    """Write ``out`` (atomically; may be ``source``): ``source``'s folder with each ``models`` part
+    (``{"vae": model}``) saved anew, without ``_name_or_path`` (the folder it was loaded from, a path
+    of this machine) in its config, and ``record`` as :data:`DEFAULTS_FILE`."""
+    import shutil
+
     with atomic_dir(out) as tmp:
         for item in source.iterdir():
-            if item.name not in ("unet", "text_encoder"):
+            if item.name not in models:
                 (shutil.copytree if item.is_dir() else shutil.copy2)(item, tmp / item.name)
-        unet.save_pretrained(tmp / "unet")
-        text_encoder.save_pretrained(tmp / "text_encoder")
-        _drop_local_path(tmp / "unet" / "config.json")
-        _drop_local_path(tmp / "text_encoder" / "config.json")
+        for name, model in models.items():
+            model.save_pretrained(tmp / name)
+            config_path = tmp / name / "config.json"
+            data = json.loads(config_path.read_text())
+            if data.pop("_name_or_path", None) is not None:
+                config_path.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
         (tmp / DEFAULTS_FILE).write_text(json.dumps(record, indent=2) + "\n")
     return out
-
-
-def _drop_local_path(config_path: Path) -> None:
-    """Remove ``_name_or_path`` (the folder a model was loaded from: a path of this machine) from a saved config."""
-    data = json.loads(config_path.read_text())
-    if data.pop("_name_or_path", None) is not None:
-        config_path.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
