@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 import typer
 from rich.markup import escape
 
-from sketchmotion.ablation import DEFAULT_PRESETS
+from sketchmotion.names import ABLATION_PRESETS as DEFAULT_PRESETS
 
 from .batch_cmd import (
     MANIFEST_HELP as _MANIFEST_HELP,

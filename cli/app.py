@@ -6,7 +6,7 @@ from typing import Annotated, Optional
 
 import typer
 
-import sketchmotion
+from sketchmotion import __version__
 
 app = typer.Typer(
     name="sketchmotion",
@@ -20,7 +20,7 @@ app = typer.Typer(
 
 def _version(value: bool) -> None:
     if value:
-        typer.echo(f"sketchmotion {sketchmotion.__version__}")
+        typer.echo(f"sketchmotion {__version__}")
         raise typer.Exit()
 
 

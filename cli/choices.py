@@ -1,8 +1,7 @@
 """Choices shared by the CLI commands (Typer shows them as enumerations in --help).
 
-The values come from the library's own lists, so a new preset, network or optimiser shows up here
-without an edit: :data:`~sketchmotion.optim.PRESETS`, :data:`~sketchmotion.motion.MOTION_KINDS`,
-the optimiser settings' lists and :data:`~sketchmotion.svg.reader.FITS`. A member's name is its
+The values come from the library's own lists in :mod:`sketchmotion.names` (torch-free, so that
+``--help`` imports no torch), which the stages re-export and a test matches against their objects. A member's name is its
 value with ``-`` as ``_`` (``Preset.no_la`` is ``"no-la"``).
 """
 
@@ -11,17 +10,15 @@ from __future__ import annotations
 from enum import Enum
 from typing import Iterable
 
-from sketchmotion.motion import MOTION_KINDS
-from sketchmotion.optim import OPTIMIZERS, PASSES, PRESETS, REGULARIZER_SCHEDULES
-from sketchmotion.pretrained.families import FAMILIES
-from sketchmotion.svg.reader import FITS
+# sketchmotion.names only: building --help must not import torch (tests/test_cli_startup.py)
+from sketchmotion.names import FAMILIES, FITS, MOTION_KINDS, OPTIMIZERS, PASSES, PRESET_DESCRIPTIONS, REGULARIZER_SCHEDULES
 
 
 def _choices(name: str, values: Iterable[str]) -> type[Enum]:
     return Enum(name, {value.replace("-", "_"): value for value in values}, type=str, module=__name__)  # type: ignore[return-value]
 
 
-Preset = _choices("Preset", PRESETS)
+Preset = _choices("Preset", PRESET_DESCRIPTIONS)
 MotionKind = _choices("MotionKind", MOTION_KINDS)
 Schedule = _choices("Schedule", REGULARIZER_SCHEDULES)
 Passes = _choices("Passes", PASSES)
@@ -33,8 +30,8 @@ PRIOR_FAMILY_HELP = (
     "adapter) or wan (Wan 2.1, flow matching); default: read from the folder's model_index.json or the known hub id."
 )
 
-PRESET_HELP = "Named settings: " + "; ".join(f"{name}: {preset.description}" for name, preset in PRESETS.items()) + "."
-PRESET_NAMES = ", ".join(PRESETS)
+PRESET_HELP = "Named settings: " + "; ".join(f"{name}: {text}" for name, text in PRESET_DESCRIPTIONS.items()) + "."
+PRESET_NAMES = ", ".join(PRESET_DESCRIPTIONS)
 
 
 class Device(str, Enum):

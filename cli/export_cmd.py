@@ -9,14 +9,13 @@ from typing import Annotated, Optional
 import typer
 from rich.table import Table
 
-from sketchmotion.animation import Animation
 from sketchmotion.errors import ConfigError
-from sketchmotion.writers import playback_order, supported_extensions, write_outputs, writer_for
+from sketchmotion.names import OUTPUT_EXTENSIONS
 
 from .common import check_finite_options, check_outputs, console, fail, guarded
 
 _OUTPUT_HELP = (
-    f"Output path; its extension picks the format ({', '.join(supported_extensions())}; .svg is animated, "
+    f"Output path; its extension picks the format ({', '.join(OUTPUT_EXTENSIONS)}; .svg is animated, "
     ".png a filmstrip), or a folder ending in '/' for one SVG and PNG per frame. Repeat for several."
 )
 
@@ -58,7 +57,11 @@ def export(
 ) -> None:
     """Write a saved animation to one or more outputs (e.g. -o out.gif -o out.mp4 -o out.svg -o frames/)."""
     if not outputs:
-        raise fail(f"no output given: add -o with one of {', '.join(supported_extensions())} or a folder/ for frames")
+        raise fail(f"no output given: add -o with one of {', '.join(OUTPUT_EXTENSIONS)} or a folder/ for frames")
+    # imported here, not at the top: the command's --help must not import torch
+    from sketchmotion.animation import Animation
+    from sketchmotion.writers import playback_order, write_outputs, writer_for
+
     check_finite_options(fps=fps)
     check_outputs(outputs)
     animation = Animation.load(_animation_file(animation_path))

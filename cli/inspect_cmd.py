@@ -11,7 +11,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from sketchmotion.errors import InputError
-from sketchmotion.runs import RUN_PICTURES
+from sketchmotion.names import RUN_PICTURES
 
 from .choices import FIT_HELP, Fit
 from .common import check_finite_options, check_output_file, console, err_console, guarded

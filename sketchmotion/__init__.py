@@ -3,9 +3,7 @@
 Public entry points: :func:`load_sketch`, :class:`Sketch`, :class:`Animation`.
 """
 
-from .animation import Animation
 from .errors import InputError, SketchMotionError, SVGError
-from .svg.sketch import Sketch
 
 __version__ = "0.1.0"
 
@@ -13,9 +11,17 @@ __all__ = ["Animation", "InputError", "SVGError", "Sketch", "SketchMotionError",
 
 
 def __getattr__(name: str):
-    # load_sketch pulls in the SVG parser; imported on first use.
+    # Imported on first use (PEP 562): `import sketchmotion` and the CLI's --help stay free of torch.
     if name == "load_sketch":
         from .svg.reader import load_sketch
 
         return load_sketch
+    if name == "Animation":
+        from .animation import Animation
+
+        return Animation
+    if name == "Sketch":
+        from .svg.sketch import Sketch
+
+        return Sketch
     raise AttributeError(f"module 'sketchmotion' has no attribute {name!r}")

@@ -36,10 +36,11 @@ from typing import Any, Callable, Sequence
 
 from .batch import BatchRow, BatchRun, BatchSettings, ExecutorOptions, WorkerState, plan_runs, run_batch, run_config, run_state
 from .batch.results import RESULTS_NAME
+from .names import ABLATION_PRESETS
 from .evaluation.records import read_manifest
 from .runs.folder import EVAL_NAME, PREVIEW_NAME, RunStatus
 
-DEFAULT_PRESETS = ("livesketch", "no-la", "no-arap", "paper")
+DEFAULT_PRESETS = ABLATION_PRESETS
 """The paper's ablation (Table 2) and baseline (Table 1, LiveSketch row), in table order."""
 
 AblationRow = BatchRow

@@ -41,6 +41,7 @@ from typing import Any, Sequence
 import torch
 import torch.nn.functional as F
 
+from .. import names as _names
 from ..errors import ConfigError, InputError
 from ..pretrained import DEFAULT_TEXT_TO_VIDEO, TextToVideoComponents, load_text_to_video
 from .base import GuidanceResult
@@ -63,9 +64,9 @@ from .prior import (  # the model's math lives with the prior; re-exported here 
     video_prior,
 )
 
-VAE_CHUNK_MODES = ("auto", "all")
+VAE_CHUNK_MODES = _names.VAE_CHUNK_MODES
 """The named values of :attr:`GuidanceConfig.vae_chunk` (besides a chunk size)."""
-AUTOCASTS = ("auto", "bfloat16", "float16", "off")
+AUTOCASTS = _names.AUTOCASTS
 """Values of :attr:`GuidanceConfig.unet_autocast`."""
 COMPILE_MODES = (None, "default", "reduce-overhead", "max-autotune")
 """Values of :attr:`GuidanceConfig.compile_mode`."""

@@ -17,6 +17,7 @@ is left untouched) and movable with ``model.to(device, dtype)``.
 from __future__ import annotations
 
 from ..errors import ConfigError
+from .. import names as _names
 from ..svg.sketch import Sketch
 from .base import MotionModel, MotionOutput
 from .config import MotionConfig
@@ -24,7 +25,7 @@ from .field import MotionField
 from .livesketch import LiveSketchMotion
 from .optimizer import PathOptimizers, TensorwiseAdam, adam
 
-MOTION_KINDS = ("livesketch", "field")
+MOTION_KINDS = _names.MOTION_KINDS
 
 __all__ = [
     "MOTION_KINDS",

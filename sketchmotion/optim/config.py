@@ -21,16 +21,8 @@ from ..guidance.generate import GenerationConfig
 from ..losses import LossConfig
 from ..motion import MotionConfig
 
-PASSES = ("two", "fused", "single")
-"""Values of :attr:`OptimConfig.passes`."""
-OPTIMIZERS = ("adam", "tensorwise-adam")
-"""Values of :attr:`OptimConfig.optimizer`."""
-REGULARIZER_SCHEDULES = ("joint", "paper")
-"""Values of :attr:`OptimConfig.regularizer_schedule`."""
-FITTERS = ("joint", "track")
-"""Values of :attr:`OptimConfig.fitter`."""
-GLOBAL_INITS = ("rest", "register")
-"""Values of :attr:`OptimConfig.global_init`."""
+# The choices' names live in sketchmotion.names (torch-free, for the CLI's --help); re-exported here.
+from ..names import FITTERS, GLOBAL_INITS, OPTIMIZERS, PASSES, PRESET_DESCRIPTIONS, REGULARIZER_SCHEDULES
 
 
 @dataclass
@@ -296,14 +288,14 @@ class Preset:
 
 
 PRESETS: dict[str, Preset] = {
-    "paper": Preset("full method: LiveSketch SDS + Length-Area + ARAP (paper weights)"),
+    "paper": Preset(PRESET_DESCRIPTIONS["paper"]),
     "livesketch": Preset(
-        "LiveSketch baseline: SDS only, no LA, no ARAP",
+        PRESET_DESCRIPTIONS["livesketch"],
         {"losses.lambda_length": 0.0, "losses.lambda_area": 0.0, "losses.lambda_arap": 0.0},
     ),
-    "no-la": Preset("ablation: SDS + ARAP, without Length-Area", {"losses.lambda_length": 0.0, "losses.lambda_area": 0.0}),
-    "no-arap": Preset("ablation: SDS + Length-Area, without ARAP", {"losses.lambda_arap": 0.0}),
-    "fast": Preset("quick look: full method, 200 steps, single pass per step", {"optim.steps": 200, "optim.passes": "single"}),
+    "no-la": Preset(PRESET_DESCRIPTIONS["no-la"], {"losses.lambda_length": 0.0, "losses.lambda_area": 0.0}),
+    "no-arap": Preset(PRESET_DESCRIPTIONS["no-arap"], {"losses.lambda_arap": 0.0}),
+    "fast": Preset(PRESET_DESCRIPTIONS["fast"], {"optim.steps": 200, "optim.passes": "single"}),
 }
 """The named presets of ``--preset``, in the order the CLI lists them."""
 

@@ -27,8 +27,7 @@ from typing import Mapping
 from ..errors import ConfigError, InputError
 from .layouts import _TOKENIZER_FILES, DEFAULT_TEXT_TO_VIDEO, TEXT_TO_VIDEO_LAYOUT, Layout, Part
 
-FAMILIES = ("modelscope", "animatediff", "wan")
-"""The prior families sketchmotion can load (``--prior-family``)."""
+from ..names import FAMILIES  # the prior families sketchmotion can load (--prior-family)
 
 ANIMATEDIFF_LAYOUT = Layout(
     kind="AnimateDiff text-to-video model",

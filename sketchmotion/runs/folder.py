@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from ..animation import Animation
+from .. import names
 from ..errors import AnimationFileError, ConfigError, InputError
 from ..io import atomic_path, atomic_write_text
 
@@ -51,6 +52,7 @@ LOSSES_PICTURE = "losses.png"
 MOTION_PICTURE = "motion.png"
 FILMSTRIP_PICTURE = "filmstrip.png"
 RUN_PICTURES = (LOSSES_PICTURE, MOTION_PICTURE, FILMSTRIP_PICTURE)
+assert RUN_PICTURES == names.RUN_PICTURES  # the CLI's help reads them from sketchmotion.names
 
 _RESULTS = (ANIMATION_NAME, CHECKPOINT_NAME, HISTORY_NAME, EVAL_NAME, PREVIEW_NAME, GENERATED_NAME)
 """What a run made with one configuration leaves that another must not resume or reuse."""

@@ -39,8 +39,9 @@ from ..errors import InputError
 from ..geometry.bezier import bernstein, segment_control_points
 from ..geometry.mesh import delaunay_triangles
 from .sketch import Sketch
+from .. import names as _names
 
-OBJECT_MODES = ("none", "groups", "auto")
+OBJECT_MODES = _names.OBJECT_MODES
 """The named ways of grouping strokes into objects (besides an objects JSON file)."""
 AUTO_GAP_WIDTHS = 1.5
 """``auto``: two strokes are one object when their centre lines come within this many times the

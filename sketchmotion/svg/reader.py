@@ -54,6 +54,7 @@ from xml.etree.ElementTree import Element
 import numpy as np
 
 from ..errors import ConfigError, SVGError
+from .. import names as _names
 from .assemble import (
     ARC_TOLERANCE_PX,
     FILL_OUTLINE_WIDTH_PX,
@@ -130,7 +131,7 @@ _LEAVES_NOT_DRAWN = {
 
 
 # ------------------------------------------------------------------------------------------ API
-FITS = ("content", "viewbox")
+FITS = _names.FITS
 """How a drawing is placed in the square canvas (see :func:`load_sketch`)."""
 
 

@@ -1,0 +1,82 @@
+"""The CLI imports only what a command needs: `--help` answers without torch, and the commands
+that only read and write files (inspect, normalize, export) never load diffusers or transformers."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+
+# Runs the CLI in a fresh interpreter and reports which heavy modules it imported.
+_PROBE = """
+import json, sys
+sys.argv = ["sketchmotion", *json.loads(sys.argv[1])]
+from sketchmotion_cli.app import app
+try:
+    app(standalone_mode=False)
+except SystemExit:
+    pass
+heavy = ("torch", "diffusers", "transformers", "matplotlib", "ray", "kornia", "numpy")
+sys.stderr.write("\\nIMPORTED " + json.dumps([name for name in heavy if name in sys.modules]) + "\\n")
+"""
+
+_ML_LIBRARIES = {"diffusers", "transformers", "matplotlib", "ray", "kornia"}
+
+
+def _imported(*args: str) -> set[str]:
+    env = {**os.environ, "COLUMNS": "100"}
+    done = subprocess.run([sys.executable, "-c", _PROBE, json.dumps(list(args))], capture_output=True, text=True, env=env, timeout=120)
+    line = [row for row in done.stderr.splitlines() if row.startswith("IMPORTED ")]
+    assert line, done.stderr
+    return set(json.loads(line[-1][len("IMPORTED ") :]))
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("--help",),
+        ("--version",),
+        *[(command, "--help") for command in ("animate", "export", "inspect", "normalize", "estimate", "eval", "batch", "ablate")],
+    ],
+    ids=lambda args: " ".join(args),
+)
+def test_help_and_version_import_no_torch(args):
+    assert _imported(*args) == set()
+
+
+def test_file_commands_never_load_the_ml_libraries(tmp_path):
+    svg = EXAMPLES / "horse.svg"
+    assert not _imported("inspect", str(svg), "--json") & _ML_LIBRARIES
+    assert not _imported("normalize", str(svg), "-o", str(tmp_path / "n.svg")) & _ML_LIBRARIES
+
+    from sketchmotion.animation import Animation
+    from sketchmotion.svg.reader import load_sketch
+
+    sketch = load_sketch(svg)
+    points = sketch.points.unsqueeze(0).repeat(3, 1, 1)
+    points[1:, :, 0] += 5.0
+    Animation(sketch, points, 8.0).save(tmp_path / "a.npz")
+    outputs = [str(tmp_path / name) for name in ("a.gif", "a.svg", "a.png", "a.lottie.json")]
+    imported = _imported("export", str(tmp_path / "a.npz"), *[arg for out in outputs for arg in ("-o", out)])
+    assert "torch" in imported and not imported & _ML_LIBRARIES
+    assert all(Path(out).is_file() for out in outputs)
+
+
+def test_the_torch_free_names_match_the_stages():
+    from sketchmotion import names
+    from sketchmotion.motion import build_motion_model  # noqa: F401  (the networks exist by these names)
+    from sketchmotion.optim import PRESETS
+    from sketchmotion.runs.folder import RUN_PICTURES
+    from sketchmotion.writers import supported_extensions
+
+    assert tuple(PRESETS) == tuple(names.PRESET_DESCRIPTIONS)
+    assert all(PRESETS[name].description == text for name, text in names.PRESET_DESCRIPTIONS.items())
+    assert tuple(supported_extensions()) == names.OUTPUT_EXTENSIONS
+    assert RUN_PICTURES == names.RUN_PICTURES
