@@ -14,6 +14,7 @@ import typer
 from rich.console import Console
 
 from sketchmotion.errors import InputError, Interrupted, SketchMotionError
+from sketchmotion.host_memory import keep_freed_memory
 
 console = Console()
 err_console = Console(stderr=True)
@@ -34,6 +35,7 @@ def guarded(func: F) -> F:
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
+        keep_freed_memory()  # large CPU buffers reused, not page-faulted afresh every step (sketchmotion.host_memory)
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", FutureWarning)

@@ -12,6 +12,10 @@ if os.environ.get("PYTEST_XDIST_WORKER"):  # before torch loads: no OpenMP pool 
 import pytest
 import torch
 
+from sketchmotion.host_memory import keep_freed_memory
+
+keep_freed_memory()  # as the CLI does: large CPU buffers reused, not page-faulted afresh every step
+
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 SHARED = Path(os.environ.get("SKETCHMOTION_SHARED", ROOT.parent / "shared"))

@@ -80,3 +80,13 @@ def test_the_torch_free_names_match_the_stages():
     assert all(PRESETS[name].description == text for name, text in names.PRESET_DESCRIPTIONS.items())
     assert tuple(supported_extensions()) == names.OUTPUT_EXTENSIONS
     assert RUN_PICTURES == names.RUN_PICTURES
+
+
+def test_keep_freed_memory_is_applied_once_and_can_be_opted_out():
+    probe = "from sketchmotion.host_memory import keep_freed_memory as k; print(k(), k())"
+    on = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    off = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60,
+                         env={**os.environ, "SKETCHMOTION_SYSTEM_MALLOC": "1"})
+    assert off.stdout.split() == ["False", "False"]
+    if sys.platform.startswith("linux"):
+        assert on.stdout.split() == ["True", "True"], on.stderr

@@ -68,6 +68,9 @@ class _RunActor:
     """A :class:`RunWorker` in a Ray actor: state and log lines go to the board."""
 
     def __init__(self, settings: BatchSettings, board_name: str, slot: int, report_every: float) -> None:
+        from ..host_memory import keep_freed_memory
+
+        keep_freed_memory()  # the actor's process is ours: large CPU buffers reused across steps
         # the board by name, not by handle: a handle among the constructor's arguments would live in
         # the object store, and a restart (after a lost worker) must not depend on it
         self.board = ray.get_actor(board_name)
