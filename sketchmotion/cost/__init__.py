@@ -12,6 +12,16 @@ and no allocation.
   ``vae_chunk="auto"``;
 * :mod:`.attention`: :func:`fused_attention`, so the meta device counts the fused attention
   kernels a real run uses rather than the math fallback.
+
+Above these primitives, the estimate of a whole run (imported through :mod:`sketchmotion.estimate`,
+never by this ``__init__``: those modules read a :class:`~sketchmotion.optim.RunConfig` and build
+the motion network, rasterizer and regularisers, while the guidance imports :mod:`.memory`):
+
+* :mod:`.model_configs`: :func:`model_configs`, a text-to-video model's configs read without weights;
+* :mod:`.counting`: :func:`count_prior` (the prior's parts on the meta device) and :func:`count_sketch`;
+* :mod:`.step`: :func:`step_flops`, one step's FLOPs by part for each value of ``optim.passes``;
+* :mod:`.run`: :func:`estimate_run`, FLOPs, memory and seconds on named GPUs of one run;
+* :mod:`.report`: :class:`RunEstimate` and ``format_flops`` / ``format_bytes`` / ``format_seconds``.
 """
 
 from .attention import fused_attention
