@@ -22,28 +22,29 @@ from .batch_cmd import (
     print_summary,
     split_presets,
 )
-from .choices import FIT_HELP, PRESET_NAMES, Fit, MotionKind, Optimizer, Schedule
+from .choices import DEVICE_HELP, FIT_HELP, PRESET_NAMES, Fit, MotionKind, Optimizer, Schedule
 from .common import console, fail, guarded
 from .eval_cmd import _CLIP_HELP, _OFFLINE_HELP, _XCLIP_HELP, Device, methods_table, print_skipped
+from .panels import EVALUATION, INPUT_OUTPUT, METHOD, PRIOR, REGULARISERS, RUN, PanelledCommand
 
 
 def ablate(
     manifest: Annotated[Path, typer.Argument(metavar="MANIFEST", help=_MANIFEST_HELP, dir_okay=False, show_default=False)],
-    out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Output folder: DIR/<preset>/<sketch name>/ run folders and DIR/results.jsonl.", file_okay=False, show_default=False)],
-    presets: Annotated[str, typer.Option(help=f"Comma-separated presets, one table row each ({PRESET_NAMES}).")] = ",".join(DEFAULT_PRESETS),
-    steps: Annotated[Optional[int], typer.Option(help="Optimisation steps of every run (preset default: 1000).", min=0, show_default=False)] = None,
-    frames: Annotated[Optional[int], typer.Option(help="Number of frames (default 24, or the model folder's own: 8 for --model toy).", min=2, max=128, show_default=False)] = None,
-    size: Annotated[Optional[int], typer.Option(help="Render size in px of the frames given to the guidance (default 256, or the model folder's own: 64 for --model toy).", min=8, max=2048, show_default=False)] = None,
-    model: Annotated[str, typer.Option(metavar="ID|DIR", help="Text-to-video model: hub id or local folder.")] = "ali-vilab/text-to-video-ms-1.7b",
-    device: Annotated[Device, typer.Option(help="Where to run: auto picks cuda, then mps, then cpu.")] = Device.auto,
-    clip_model: Annotated[str, typer.Option("--clip-model", metavar="ID|DIR", help=_CLIP_HELP)] = "openai/clip-vit-base-patch32",
-    xclip_model: Annotated[str, typer.Option("--xclip-model", metavar="ID|DIR", help=_XCLIP_HELP)] = "microsoft/xclip-base-patch32",
-    motion: Annotated[MotionKind, typer.Option(help="Motion network of every run: livesketch or field.")] = MotionKind.livesketch,
-    schedule: Annotated[Schedule, typer.Option(help="How LA and ARAP enter: joint (same backward) or paper (refinement MLP).")] = Schedule.joint,
-    optimizer: Annotated[Optimizer, typer.Option(help="Optimiser of every run: adam (LiveSketch's) or tensorwise-adam (one second moment per tensor).")] = Optimizer.adam,
-    fit: Annotated[Fit, typer.Option(help=FIT_HELP)] = Fit.content,
-    seed: Annotated[int, typer.Option(help="Seed of every run.")] = 0,
-    offline: Annotated[bool, typer.Option("--offline", help=_OFFLINE_HELP)] = False,
+    out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Output: DIR/<preset>/<name>/ run folders, DIR/results.jsonl.", file_okay=False, show_default=False, rich_help_panel=INPUT_OUTPUT)],
+    presets: Annotated[str, typer.Option(metavar="NAMES", help=f"Comma-separated presets ({PRESET_NAMES}).", rich_help_panel=METHOD)] = ",".join(DEFAULT_PRESETS),
+    steps: Annotated[Optional[int], typer.Option(metavar="N", help="Optimisation steps of every run (preset default: 1000).", min=0, show_default=False, rich_help_panel=RUN)] = None,
+    frames: Annotated[Optional[int], typer.Option(metavar="N", help="Number of frames (default 24, or the model folder's own).", min=2, max=128, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
+    size: Annotated[Optional[int], typer.Option(metavar="PX", help="Frame size the guidance sees (default 256, or the model's own).", min=8, max=2048, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
+    model: Annotated[str, typer.Option(metavar="ID|DIR", help="Text-to-video model: hub id, local folder or toy.", rich_help_panel=PRIOR)] = "ali-vilab/text-to-video-ms-1.7b",
+    device: Annotated[Device, typer.Option(metavar="NAME", help=DEVICE_HELP, rich_help_panel=PRIOR)] = Device.auto,
+    clip_model: Annotated[str, typer.Option("--clip-model", metavar="ID|DIR", help=_CLIP_HELP, rich_help_panel=EVALUATION)] = "openai/clip-vit-base-patch32",
+    xclip_model: Annotated[str, typer.Option("--xclip-model", metavar="ID|DIR", help=_XCLIP_HELP, rich_help_panel=EVALUATION)] = "microsoft/xclip-base-patch32",
+    motion: Annotated[MotionKind, typer.Option(metavar="NAME", help="Motion network of every run: livesketch or field.", rich_help_panel=METHOD)] = MotionKind.livesketch,
+    schedule: Annotated[Schedule, typer.Option(metavar="NAME", help="How LA and ARAP enter: joint (one backward) or paper (refined).", rich_help_panel=REGULARISERS)] = Schedule.joint,
+    optimizer: Annotated[Optimizer, typer.Option(metavar="NAME", help="Optimiser of every run: adam (LiveSketch's) or tensorwise-adam.", rich_help_panel=RUN)] = Optimizer.adam,
+    fit: Annotated[Fit, typer.Option(metavar="MODE", help=FIT_HELP, rich_help_panel=INPUT_OUTPUT)] = Fit.content,
+    seed: Annotated[int, typer.Option(metavar="N", help="Seed of every run.", rich_help_panel=RUN)] = 0,
+    offline: Annotated[bool, typer.Option("--offline", metavar="", help=_OFFLINE_HELP, rich_help_panel=PRIOR)] = False,
     executor: ExecutorOption = Executor.local,
     workers: WorkersOption = None,
     ray_address: RayAddressOption = None,
@@ -79,4 +80,4 @@ def ablate(
 
 
 def register(app: typer.Typer) -> None:
-    app.command("ablate", help="Animate a manifest of sketches with several presets, evaluate and table them (resumable).")(guarded(ablate))
+    app.command("ablate", cls=PanelledCommand, help="Animate a manifest of sketches with several presets, evaluate and table them (resumable).")(guarded(ablate))

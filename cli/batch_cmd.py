@@ -10,14 +10,11 @@ import typer
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from .choices import FIT_HELP, PRESET_NAMES, Device, DType, Fit, MotionKind, Optimizer, Passes, Schedule
+from .choices import DEVICE_HELP, DTYPE_HELP, FIT_HELP, PRESET_NAMES, Device, DType, Fit, MotionKind, Optimizer, Passes, Schedule
 from .common import EXIT_INPUT, EXIT_INTERNAL, console, err_console, fail, guarded
+from .panels import EVALUATION, EXECUTOR, INPUT_OUTPUT, METHOD, PRIOR, REGULARISERS, RUN, PanelledCommand
 
-MANIFEST_HELP = (
-    'Sketches and prompts: JSON Lines {"sketch": "in.svg", "prompt": "…", "name": optional run name, "seed": optional} '
-    "(e.g. examples/eval-manifest.jsonl), or a .json object {sketch path: prompt} like examples/prompts.json. "
-    "Paths are relative to the manifest."
-)
+MANIFEST_HELP = "Sketches and prompts: JSON Lines, or a {sketch: prompt} object."
 
 
 class Executor(str, Enum):
@@ -25,12 +22,13 @@ class Executor(str, Enum):
     ray = "ray"
 
 
-ExecutorOption = Annotated[Executor, typer.Option(help="local: every run in this process, one after another; ray: a pool of Ray actors (pip install 'sketchmotion[ray]').")]
-WorkersOption = Annotated[Optional[int], typer.Option(help="Ray workers (actors), each loading the prior once (default: one per GPU, or one per CPU on a CPU-only cluster).", min=1, show_default=False)]
-RayAddressOption = Annotated[Optional[str], typer.Option("--ray-address", metavar="auto|HOST:PORT", help="Join a running Ray cluster (auto: the one `ray start` made on this machine); default: start a local one.", show_default=False)]
-GpusOption = Annotated[Optional[float], typer.Option("--gpus-per-run", help="GPUs each Ray worker reserves (fractions share a GPU; default 1 when the cluster has GPUs, else 0).", min=0, show_default=False)]
-CpusOption = Annotated[float, typer.Option("--cpus-per-run", help="CPUs each Ray worker reserves (and its torch threads).", min=0.1)]
-RetriesOption = Annotated[int, typer.Option(help="Ray: how often a run whose worker died is resubmitted (it resumes from its checkpoint).", min=0)]
+ExecutorOption = Annotated[Executor, typer.Option(metavar="NAME", help="local (in this process) or ray (a pool of Ray actors).", rich_help_panel=EXECUTOR)]
+WorkersOption = Annotated[Optional[int], typer.Option(metavar="N", help="Ray workers, each loading the prior once (default: one per GPU).", min=1, show_default=False, rich_help_panel=EXECUTOR)]
+RayAddressOption = Annotated[Optional[str], typer.Option("--ray-address", metavar="auto|HOST:PORT", help="Join a running Ray cluster (auto: this machine's); default: a new one.", show_default=False, rich_help_panel=EXECUTOR)]
+GpusOption = Annotated[Optional[float], typer.Option("--gpus-per-run", metavar="G", help="GPUs each Ray worker reserves (default 1 with GPUs, else 0).", min=0, show_default=False, rich_help_panel=EXECUTOR)]
+CpusOption = Annotated[float, typer.Option("--cpus-per-run", metavar="N", help="CPUs each Ray worker reserves (and its torch threads).", min=0.1, rich_help_panel=EXECUTOR)]
+RetriesOption = Annotated[int, typer.Option(metavar="N", help="Ray: resubmissions of a run whose worker died (it resumes).", min=0, rich_help_panel=EXECUTOR)]
+
 
 class BatchProgress:
     """One bar over all runs plus one line per worker (its run and step), on stderr; shown from the
@@ -121,37 +119,37 @@ def print_summary(result, out: Path) -> None:
 
 def batch(
     manifest: Annotated[Path, typer.Argument(metavar="MANIFEST", help=MANIFEST_HELP, dir_okay=False, show_default=False)],
-    out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Output folder (any path every worker sees): DIR/<preset>/<name>/ run folders and DIR/results.jsonl.", file_okay=False, show_default=False)],
-    presets: Annotated[str, typer.Option(help=f"Comma-separated presets; every manifest line runs once with each ({PRESET_NAMES}).")] = "paper",
-    steps: Annotated[Optional[int], typer.Option(help="Optimisation steps of every run (preset default: 1000; fast: 200).", min=0, show_default=False)] = None,
-    frames: Annotated[Optional[int], typer.Option(help="Number of frames (default 24, or the model folder's own: 8 for --model toy).", min=2, max=128, show_default=False)] = None,
-    size: Annotated[Optional[int], typer.Option(help="Render size in px of the frames given to the guidance (default 256, or the model folder's own: 64 for --model toy).", min=8, max=2048, show_default=False)] = None,
-    fps: Annotated[float, typer.Option(help="Playback frames per second of the outputs.", min=0.1)] = 8.0,
-    model: Annotated[str, typer.Option(metavar="ID|DIR", help="Text-to-video model: hub id, local folder or 'toy' (every worker must reach it).")] = "ali-vilab/text-to-video-ms-1.7b",
-    revision: Annotated[Optional[str], typer.Option(help="Hub revision (branch, tag or commit) of --model.", show_default=False)] = None,
-    offline: Annotated[bool, typer.Option("--offline", help="Never contact the Hugging Face hub: --model PATH or the local cache only.")] = False,
-    device: Annotated[Device, typer.Option(help="Where each run goes: auto picks cuda, then mps, then cpu (on Ray: the worker's GPU when it has one).")] = Device.auto,
-    dtype: Annotated[DType, typer.Option(help="Precision of the prior: auto = float16 on CUDA, float32 elsewhere.")] = DType.auto,
-    seed: Annotated[int, typer.Option(help="Seed of every run whose manifest line gives none.", min=0)] = 0,
-    motion: Annotated[MotionKind, typer.Option(help="Motion network of every run: livesketch or field.")] = MotionKind.livesketch,
-    schedule: Annotated[Schedule, typer.Option(help="How LA and ARAP enter: joint (same backward) or paper (refinement MLP).")] = Schedule.joint,
-    passes: Annotated[Optional[Passes], typer.Option(help="Guidance passes per step: fused (default), two (LiveSketch's) or single.", show_default=False)] = None,
-    optimizer: Annotated[Optimizer, typer.Option(help="Optimiser of every run: adam (LiveSketch's) or tensorwise-adam.")] = Optimizer.adam,
-    fit: Annotated[Fit, typer.Option(help=FIT_HELP)] = Fit.content,
-    canvas: Annotated[int, typer.Option(help="Canvas size in px each sketch is fitted into.", min=16, max=4096)] = 256,
-    checkpoint_every: Annotated[int, typer.Option(help="Write a checkpoint every N steps (what a run resumes from when its worker is lost).", min=1)] = 50,
-    lambda_length: Annotated[Optional[float], typer.Option(help="Weight of the stroke-length term (preset default).", min=0, show_default=False)] = None,
-    lambda_area: Annotated[Optional[float], typer.Option(help="Weight of the swept-area term (preset default).", min=0, show_default=False)] = None,
-    lambda_arap: Annotated[Optional[float], typer.Option(help="Weight of the ARAP term (preset default).", min=0, show_default=False)] = None,
+    out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Output: DIR/<preset>/<name>/ run folders, DIR/results.jsonl.", file_okay=False, show_default=False, rich_help_panel=INPUT_OUTPUT)],
+    presets: Annotated[str, typer.Option(metavar="NAMES", help=f"Comma-separated presets ({PRESET_NAMES}).", rich_help_panel=METHOD)] = "paper",
+    steps: Annotated[Optional[int], typer.Option(metavar="N", help="Optimisation steps of every run (preset default: 1000).", min=0, show_default=False, rich_help_panel=RUN)] = None,
+    frames: Annotated[Optional[int], typer.Option(metavar="N", help="Number of frames (default 24, or the model folder's own).", min=2, max=128, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
+    size: Annotated[Optional[int], typer.Option(metavar="PX", help="Frame size the guidance sees (default 256, or the model's own).", min=8, max=2048, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
+    fps: Annotated[float, typer.Option(metavar="FPS", help="Playback frames per second.", min=0.1, rich_help_panel=INPUT_OUTPUT)] = 8.0,
+    model: Annotated[str, typer.Option(metavar="ID|DIR", help="Text-to-video model: hub id, folder or toy (every worker's path).", rich_help_panel=PRIOR)] = "ali-vilab/text-to-video-ms-1.7b",
+    revision: Annotated[Optional[str], typer.Option(metavar="REV", help="Hub revision (branch, tag or commit) of --model.", show_default=False, rich_help_panel=PRIOR)] = None,
+    offline: Annotated[bool, typer.Option("--offline", metavar="", help="Never contact the Hugging Face hub: --model PATH or the cache.", rich_help_panel=PRIOR)] = False,
+    device: Annotated[Device, typer.Option(metavar="NAME", help=DEVICE_HELP, rich_help_panel=PRIOR)] = Device.auto,
+    dtype: Annotated[DType, typer.Option(metavar="NAME", help=DTYPE_HELP, rich_help_panel=PRIOR)] = DType.auto,
+    seed: Annotated[int, typer.Option(metavar="N", help="Seed of every run whose manifest line gives none.", min=0, rich_help_panel=RUN)] = 0,
+    motion: Annotated[MotionKind, typer.Option(metavar="NAME", help="Motion network of every run: livesketch or field.", rich_help_panel=METHOD)] = MotionKind.livesketch,
+    schedule: Annotated[Schedule, typer.Option(metavar="NAME", help="How LA and ARAP enter: joint (one backward) or paper (refined).", rich_help_panel=REGULARISERS)] = Schedule.joint,
+    passes: Annotated[Optional[Passes], typer.Option(metavar="NAME", help="Guidance passes per step: fused (default), two or single.", show_default=False, rich_help_panel=METHOD)] = None,
+    optimizer: Annotated[Optimizer, typer.Option(metavar="NAME", help="Optimiser of every run: adam (LiveSketch's) or tensorwise-adam.", rich_help_panel=RUN)] = Optimizer.adam,
+    fit: Annotated[Fit, typer.Option(metavar="MODE", help=FIT_HELP, rich_help_panel=INPUT_OUTPUT)] = Fit.content,
+    canvas: Annotated[int, typer.Option(metavar="PX", help="Canvas each sketch is fitted into.", min=16, max=4096, rich_help_panel=INPUT_OUTPUT)] = 256,
+    checkpoint_every: Annotated[int, typer.Option(metavar="N", help="Write a checkpoint every N steps (a lost run resumes there).", min=1, rich_help_panel=RUN)] = 50,
+    lambda_length: Annotated[Optional[float], typer.Option(metavar="W", help="Weight of the length term (preset default).", min=0, show_default=False, rich_help_panel=REGULARISERS)] = None,
+    lambda_area: Annotated[Optional[float], typer.Option(metavar="W", help="Weight of the swept-area term (preset default).", min=0, show_default=False, rich_help_panel=REGULARISERS)] = None,
+    lambda_arap: Annotated[Optional[float], typer.Option(metavar="W", help="Weight of the ARAP term (preset default).", min=0, show_default=False, rich_help_panel=REGULARISERS)] = None,
     executor: ExecutorOption = Executor.local,
     workers: WorkersOption = None,
     ray_address: RayAddressOption = None,
     gpus_per_run: GpusOption = None,
     cpus_per_run: CpusOption = 1.0,
     retries: RetriesOption = 2,
-    evaluate: Annotated[bool, typer.Option("--eval", help="Score every finished run (CLIP, X-CLIP, motion metrics) into its eval.json and results row.")] = False,
-    clip_model: Annotated[str, typer.Option("--clip-model", metavar="ID|DIR", help="CLIP model of --eval.")] = "openai/clip-vit-base-patch32",
-    xclip_model: Annotated[str, typer.Option("--xclip-model", metavar="ID|DIR", help="X-CLIP model of --eval.")] = "microsoft/xclip-base-patch32",
+    evaluate: Annotated[bool, typer.Option("--eval", metavar="", help="Score every finished run (CLIP, X-CLIP, motion metrics).", rich_help_panel=EVALUATION)] = False,
+    clip_model: Annotated[str, typer.Option("--clip-model", metavar="ID|DIR", help="CLIP model of --eval.", rich_help_panel=EVALUATION)] = "openai/clip-vit-base-patch32",
+    xclip_model: Annotated[str, typer.Option("--xclip-model", metavar="ID|DIR", help="X-CLIP model of --eval.", rich_help_panel=EVALUATION)] = "microsoft/xclip-base-patch32",
 ) -> None:
     """Animate every (sketch, prompt, preset, seed) of MANIFEST, one run folder each, and list them in DIR/results.jsonl.
 
@@ -194,4 +192,4 @@ def batch(
 
 
 def register(app: typer.Typer) -> None:
-    app.command("batch", help="Animate a manifest of sketches × presets × seeds, in this process or on a Ray cluster (resumable).")(guarded(batch))
+    app.command("batch", cls=PanelledCommand, help="Animate a manifest of sketches × presets × seeds, in this process or on a Ray cluster (resumable).")(guarded(batch))

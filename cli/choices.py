@@ -17,6 +17,12 @@ from sketchmotion.pretrained.families import FAMILIES
 from sketchmotion.svg.reader import FITS
 
 
+def one_of(values: Iterable[str]) -> str:
+    """``a, b or c``: the values of a choice, for a help line."""
+    values = list(values)
+    return ", ".join(values[:-1]) + " or " + values[-1] if len(values) > 1 else "".join(values)
+
+
 def _choices(name: str, values: Iterable[str]) -> type[Enum]:
     return Enum(name, {value.replace("-", "_"): value for value in values}, type=str, module=__name__)  # type: ignore[return-value]
 
@@ -28,12 +34,9 @@ Passes = _choices("Passes", PASSES)
 Optimizer = _choices("Optimizer", OPTIMIZERS)
 Fit = _choices("Fit", FITS)
 PriorFamily = _choices("PriorFamily", FAMILIES)
-PRIOR_FAMILY_HELP = (
-    "Family of the text-to-video model: modelscope (UNet3D: ModelScope, ZeroScope), animatediff (SD-1.5 + motion "
-    "adapter) or wan (Wan 2.1, flow matching); default: read from the folder's model_index.json or the known hub id."
-)
+PRIOR_FAMILY_HELP = one_of(FAMILIES) + " (default: detected from the model)."
 
-PRESET_HELP = "Named settings: " + "; ".join(f"{name}: {preset.description}" for name, preset in PRESETS.items()) + "."
+PRESET_HELP = "Settings: " + one_of(PRESETS) + "."
 PRESET_NAMES = ", ".join(PRESETS)
 
 
@@ -51,7 +54,8 @@ class DType(str, Enum):
     bfloat16 = "bfloat16"
 
 
-FIT_HELP = (
-    "How the drawing is placed in the canvas: content fits its tight bounds (5% margin); viewbox keeps the "
-    "document's own frame (its viewBox), so stroke widths and framing keep their proportions."
-)
+DEVICE_HELP = one_of(Device) + " (auto: cuda, then mps, then cpu)."
+DTYPE_HELP = one_of(DType) + " (auto: float16 on CUDA)."
+
+
+FIT_HELP = "Placement: " + one_of(FITS) + " (its tight bounds or the page's frame)."

@@ -9,8 +9,9 @@ import typer
 from rich.table import Table
 
 from .animate_cmd import _SETTINGS_OF_OPTION, _given, parse_vae_chunk
-from .choices import PRESET_HELP, DType, MotionKind, Passes, Preset
+from .choices import DTYPE_HELP, PRESET_HELP, DType, MotionKind, Passes, Preset
 from .common import console, err_console, fail, guarded
+from .panels import INPUT_OUTPUT, METHOD, PRIOR, RUN, SAMPLING, PanelledCommand
 
 _PART_ROWS = (
     ("unet", "UNet"),
@@ -24,21 +25,21 @@ _PART_ROWS = (
 
 def estimate(
     ctx: typer.Context,
-    sketch: Annotated[Path, typer.Argument(help="Input SVG sketch (its strokes set the rasterizer's and the motion network's cost).", dir_okay=False, show_default=False)],
-    frames: Annotated[Optional[int], typer.Option(help="Number of frames (default 24).", min=2, max=128, show_default=False)] = None,
-    size: Annotated[int, typer.Option(help="Render size in px of the frames given to the guidance.", min=8, max=2048)] = 256,
-    passes: Annotated[Optional[Passes], typer.Option(help="two (LiveSketch), fused (both paths from one UNet call) or single; default: the preset's.", show_default=False)] = None,
-    steps: Annotated[Optional[int], typer.Option(help="Optimisation steps (preset default: 1000; fast: 200).", min=0, show_default=False)] = None,
-    model: Annotated[str, typer.Option(help="Text-to-video model: hub id (the default's configs ship with sketchmotion; another must be in the Hugging Face cache), local folder, or 'toy'.")] = "ali-vilab/text-to-video-ms-1.7b",
-    dtype: Annotated[DType, typer.Option(help="Precision of the prior's weights: auto = float16 (what a CUDA run uses).")] = DType.auto,
-    preset: Annotated[Preset, typer.Option(help=PRESET_HELP)] = Preset.paper,
-    motion: Annotated[MotionKind, typer.Option(help="Motion network: livesketch (the paper's) or field.")] = MotionKind.livesketch,
-    vae_chunk: Annotated[str, typer.Option(help="VAE graph for the backward: auto (one graph when it fits in the device's memory, else chunks), all (one graph), or N frames re-encoded at a time.")] = "auto",
-    method: Annotated[str, typer.Option(help="sds (Score Distillation) or video (sample one clip, then fit the strokes to it).")] = "sds",
-    strength: Annotated[float, typer.Option(help="--method video: SDEdit strength.", min=0.01, max=1.0)] = 0.8,
-    sample_steps: Annotated[int, typer.Option(help="--method video: denoising steps of the whole schedule.", min=1, max=1000)] = 25,
-    utilisation: Annotated[float, typer.Option(help="Share of each GPU's peak throughput assumed sustained, in (0, 1].")] = 0.4,
-    json_path: Annotated[Optional[Path], typer.Option("--json", help="Also write the estimate as JSON to this file.", dir_okay=False)] = None,
+    sketch: Annotated[Path, typer.Argument(help="Input SVG sketch (its strokes set the sketch parts' cost).", dir_okay=False, show_default=False)],
+    frames: Annotated[Optional[int], typer.Option(metavar="N", help="Number of frames (default 24).", min=2, max=128, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
+    size: Annotated[int, typer.Option(metavar="PX", help="Frame size the guidance sees.", min=8, max=2048, rich_help_panel=INPUT_OUTPUT)] = 256,
+    passes: Annotated[Optional[Passes], typer.Option(metavar="NAME", help="two (LiveSketch), fused or single; default: the preset's.", show_default=False, rich_help_panel=METHOD)] = None,
+    steps: Annotated[Optional[int], typer.Option(metavar="N", help="Optimisation steps (preset default: 1000; fast: 200).", min=0, show_default=False, rich_help_panel=RUN)] = None,
+    model: Annotated[str, typer.Option(metavar="ID|DIR", help="Text-to-video model: hub id (shipped or cached), folder, or toy.", rich_help_panel=PRIOR)] = "ali-vilab/text-to-video-ms-1.7b",
+    dtype: Annotated[DType, typer.Option(metavar="NAME", help=DTYPE_HELP, rich_help_panel=PRIOR)] = DType.auto,
+    preset: Annotated[Preset, typer.Option(metavar="NAME", help=PRESET_HELP, rich_help_panel=METHOD)] = Preset.paper,
+    motion: Annotated[MotionKind, typer.Option(metavar="NAME", help="Motion network: livesketch (the paper's) or field.", rich_help_panel=METHOD)] = MotionKind.livesketch,
+    vae_chunk: Annotated[str, typer.Option(metavar="MODE", help="VAE graph: auto, all (one graph) or N frames re-encoded at once.", rich_help_panel=PRIOR)] = "auto",
+    method: Annotated[str, typer.Option(metavar="NAME", help="sds, or video: sample one clip, then fit it.", rich_help_panel=METHOD)] = "sds",
+    strength: Annotated[float, typer.Option(metavar="X", help="--method video: SDEdit strength.", min=0.01, max=1.0, rich_help_panel=SAMPLING)] = 0.8,
+    sample_steps: Annotated[int, typer.Option(metavar="N", help="--method video: denoising steps of the whole schedule.", min=1, max=1000, rich_help_panel=SAMPLING)] = 25,
+    utilisation: Annotated[float, typer.Option(metavar="U", help="Share of each GPU's peak assumed sustained, in (0, 1].", rich_help_panel=RUN)] = 0.4,
+    json_path: Annotated[Optional[Path], typer.Option("--json", metavar="FILE", help="Also write the estimate as JSON to this file.", dir_okay=False, rich_help_panel=INPUT_OUTPUT)] = None,
 ) -> None:
     """Count the FLOPs of every part of one step and of the whole run, the memory, and the seconds
     per animation on named GPUs, on the meta device (no weights, no download)."""
@@ -148,4 +149,4 @@ def _print_tables(result) -> None:
 
 
 def register(app: typer.Typer) -> None:
-    app.command("estimate", help="What a run costs before it starts: FLOPs per part, memory and seconds on named GPUs.")(guarded(estimate))
+    app.command("estimate", cls=PanelledCommand, help="What a run costs before it starts: FLOPs per part, memory and seconds on named GPUs.")(guarded(estimate))

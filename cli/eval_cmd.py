@@ -9,8 +9,9 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from .choices import Device
+from .choices import DEVICE_HELP, Device
 from .common import check_output_file, console, err_console, fail, guarded
+from .panels import EVALUATION, INPUT_OUTPUT, PanelledCommand
 
 if TYPE_CHECKING:
     from sketchmotion.evaluation.records import Evaluation
@@ -18,7 +19,7 @@ if TYPE_CHECKING:
 
 _CLIP_HELP = "CLIP model of sketch-to-video consistency: hub id or local folder."
 _XCLIP_HELP = "X-CLIP model of text-to-video alignment: hub id or local folder."
-_OFFLINE_HELP = "Never download weights (as HF_HUB_OFFLINE=1): metrics whose model is not cached are skipped."
+_OFFLINE_HELP = "Never download weights; metrics whose model is not cached are skipped."
 
 
 def format_value(metric: str, value: Any) -> str:
@@ -102,15 +103,15 @@ def write_json(path: Path, data: Any) -> None:
 
 
 def eval_command(
-    result: Annotated[Optional[Path], typer.Argument(metavar="RESULT", help="Run folder, animation .npz, or a GIF/MP4 (then --sketch and --prompt are required). Optional with --manifest.", show_default=False)] = None,
-    sketch: Annotated[Optional[Path], typer.Option("--sketch", metavar="IN.svg", help="Input sketch (default: the result's own).", dir_okay=False, show_default=False)] = None,
-    prompt: Annotated[Optional[str], typer.Option("--prompt", help="Text prompt (default: the result's own).", show_default=False)] = None,
-    json_path: Annotated[Optional[Path], typer.Option("--json", metavar="OUT.json", help="Write every number, the model ids, revisions and library versions to this file.", show_default=False)] = None,
-    clip_model: Annotated[str, typer.Option("--clip-model", metavar="ID|DIR", help=_CLIP_HELP)] = "openai/clip-vit-base-patch32",
-    xclip_model: Annotated[str, typer.Option("--xclip-model", metavar="ID|DIR", help=_XCLIP_HELP)] = "microsoft/xclip-base-patch32",
-    device: Annotated[Device, typer.Option(help="Where the models run: auto picks cuda, then mps, then cpu.")] = Device.auto,
-    manifest: Annotated[Optional[Path], typer.Option("--manifest", metavar="RUNS.jsonl", help='Evaluate every line {"result", "sketch", "prompt", "method"} and print mean ± std per method (paths relative to the manifest).', dir_okay=False, show_default=False)] = None,
-    offline: Annotated[bool, typer.Option("--offline", help=_OFFLINE_HELP)] = False,
+    result: Annotated[Optional[Path], typer.Argument(metavar="RESULT", help="Run folder, animation .npz, or GIF/MP4 (with --sketch and --prompt).", show_default=False)] = None,
+    sketch: Annotated[Optional[Path], typer.Option("--sketch", metavar="IN.svg", help="Input sketch (default: the result's own).", dir_okay=False, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
+    prompt: Annotated[Optional[str], typer.Option("--prompt", metavar="TEXT", help="Text prompt (default: the result's own).", show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
+    json_path: Annotated[Optional[Path], typer.Option("--json", metavar="OUT.json", help="Write every number, model id and library version to this file.", show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
+    clip_model: Annotated[str, typer.Option("--clip-model", metavar="ID|DIR", help=_CLIP_HELP, rich_help_panel=EVALUATION)] = "openai/clip-vit-base-patch32",
+    xclip_model: Annotated[str, typer.Option("--xclip-model", metavar="ID|DIR", help=_XCLIP_HELP, rich_help_panel=EVALUATION)] = "microsoft/xclip-base-patch32",
+    device: Annotated[Device, typer.Option(metavar="NAME", help=DEVICE_HELP, rich_help_panel=EVALUATION)] = Device.auto,
+    manifest: Annotated[Optional[Path], typer.Option("--manifest", metavar="RUNS.jsonl", help="Evaluate every line; print mean ± std per method.", dir_okay=False, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
+    offline: Annotated[bool, typer.Option("--offline", metavar="", help=_OFFLINE_HELP, rich_help_panel=EVALUATION)] = False,
 ) -> None:
     """Score a result: sketch-to-video consistency (CLIP), text-to-video alignment (X-CLIP) and motion metrics.
 
@@ -151,6 +152,6 @@ def eval_command(
 
 
 def register(app: typer.Typer) -> None:
-    app.command("eval", help="Score results: CLIP sketch-to-video consistency, X-CLIP text-to-video alignment, motion metrics.")(
+    app.command("eval", cls=PanelledCommand, help="Score results: CLIP sketch-to-video consistency, X-CLIP text-to-video alignment, motion metrics.")(
         guarded(eval_command)
     )

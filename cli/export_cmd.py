@@ -15,10 +15,7 @@ from sketchmotion.writers import playback_order, supported_extensions, write_out
 
 from .common import check_finite_options, check_outputs, console, fail, guarded
 
-_OUTPUT_HELP = (
-    f"Output path; its extension picks the format ({', '.join(supported_extensions())}; .svg is animated, "
-    ".png a filmstrip), or a folder ending in '/' for one SVG and PNG per frame. Repeat for several."
-)
+_OUTPUT_HELP = "Repeatable: " + " ".join(ext for ext in supported_extensions() if ext != ".htm") + " or DIR/."
 
 
 def _size_text(path: Path) -> str:
@@ -47,14 +44,14 @@ def _animation_file(path: Path) -> Path:
 
 @guarded
 def export(
-    animation_path: Annotated[Path, typer.Argument(metavar="ANIMATION", help="Animation file (.npz) saved by `sketchmotion animate`, or its run folder.")],
+    animation_path: Annotated[Path, typer.Argument(metavar="ANIMATION", help="Animation (.npz) saved by `sketchmotion animate`, or its run folder.")],
     outputs: Annotated[Optional[list[str]], typer.Option("--output", "-o", metavar="PATH", help=_OUTPUT_HELP, show_default=False)] = None,
     size: Annotated[int, typer.Option("--size", metavar="PX", help="Width in px of raster outputs (height follows the drawing's aspect).")] = 512,
     fps: Annotated[Optional[float], typer.Option("--fps", metavar="FPS", help="Play at this frame rate instead of the one saved in the animation.", show_default=False)] = None,
     pingpong: Annotated[bool, typer.Option("--pingpong", help="Play forward then backward (2F-2 frames per cycle) instead of looping.")] = False,
     filmstrip_frames: Annotated[int, typer.Option("--filmstrip-frames", metavar="N", help="Frames in a .png filmstrip (evenly spaced, at most all).")] = 8,
     background: Annotated[str, typer.Option("--background", metavar="COLOUR", help="Colour raster frames are drawn on (SVG outputs stay transparent).")] = "white",
-    smooth_svg: Annotated[bool, typer.Option("--smooth-svg", help="Let browsers morph between frames of the animated SVG instead of holding each.")] = False,
+    smooth_svg: Annotated[bool, typer.Option("--smooth-svg", help="Animated SVG: browsers morph between frames instead of holding each.")] = False,
 ) -> None:
     """Write a saved animation to one or more outputs (e.g. -o out.gif -o out.mp4 -o out.svg -o frames/)."""
     if not outputs:

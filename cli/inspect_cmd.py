@@ -15,19 +15,17 @@ from sketchmotion.runs import RUN_PICTURES
 
 from .choices import FIT_HELP, Fit
 from .common import check_finite_options, check_output_file, console, err_console, guarded
+from .panels import INPUT_OUTPUT, OBJECTS, PanelledCommand
 
 MAX_STROKE_ROWS = 40
 MAX_OBJECT_ROWS = 40
-OBJECTS_HELP = (
-    "How strokes form objects (each gets its own mesh): groups (the SVG's outermost named <g>, else each "
-    "top-level element), none (one object), auto (strokes that touch or nearly touch), or an objects .json file."
-)
+OBJECTS_HELP = "Objects: groups (named <g>), none, auto (touching) or FILE.json."
 _PICTURE_NAMES = ", ".join(RUN_PICTURES[:-1]) + f" and {RUN_PICTURES[-1]}"
 
 
 def register(app: typer.Typer) -> None:
     """Add the ``inspect`` command to the application."""
-    app.command("inspect", help="Show the strokes, objects, control points, Delaunay mesh and canvas mapping of an SVG sketch.")(inspect)
+    app.command("inspect", cls=PanelledCommand, help="Show the strokes, objects, control points, Delaunay mesh and canvas mapping of an SVG sketch.")(inspect)
 
 
 @guarded
@@ -35,26 +33,26 @@ def inspect(
     target: Annotated[Path, typer.Argument(help="The SVG sketch, or a run folder written by `animate`, to inspect.", show_default=False)],
     output: Annotated[
         Optional[Path],
-        typer.Option("--output", "-o", help="Also write a picture of the strokes, control points and mesh (.png or .svg)."),
+        typer.Option("--output", "-o", metavar="FILE", help="Also draw the strokes, control points and mesh (.png or .svg).", rich_help_panel=INPUT_OUTPUT),
     ] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print the facts as JSON on stdout instead of tables.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", metavar="", help="Print the facts as JSON on stdout instead of tables.", rich_help_panel=INPUT_OUTPUT)] = False,
     canvas: Annotated[
-        int, typer.Option("--canvas", min=8, max=16384, help="Side of the square canvas the sketch is fitted into, px.")
+        int, typer.Option("--canvas", metavar="PX", min=8, max=16384, help="Side of the square canvas the sketch is fitted into.", rich_help_panel=INPUT_OUTPUT)
     ] = 256,
-    fit: Annotated[Fit, typer.Option("--fit", help=FIT_HELP)] = Fit.content,
+    fit: Annotated[Fit, typer.Option("--fit", metavar="MODE", help=FIT_HELP, rich_help_panel=INPUT_OUTPUT)] = Fit.content,
     max_segment_length: Annotated[
         Optional[float],
-        typer.Option("--max-segment-length", min=0.01, help="Split cubic segments longer than this (canvas px) to add control points."),
+        typer.Option("--max-segment-length", metavar="PX", min=0.01, help="Split longer segments (canvas px): more control points.", rich_help_panel=OBJECTS),
     ] = None,
     size: Annotated[
         Optional[int],
-        typer.Option("--size", min=16, max=8192, help="Width of the PNG picture in px (default: twice the canvas, at least 512)."),
+        typer.Option("--size", metavar="PX", min=16, max=8192, help="Width of the PNG picture (default: twice the canvas, at least 512).", rich_help_panel=INPUT_OUTPUT),
     ] = None,
     pictures: Annotated[
-        bool, typer.Option("--pictures", help=f"Run folder: (re)write {_PICTURE_NAMES} into it.")
+        bool, typer.Option("--pictures", metavar="", help=f"Run folder: rewrite {_PICTURE_NAMES}.", rich_help_panel=INPUT_OUTPUT)
     ] = False,
     objects: Annotated[
-        str, typer.Option("--objects", metavar="groups|none|auto|FILE.json", help=OBJECTS_HELP)
+        str, typer.Option("--objects", metavar="MODE|FILE", help=OBJECTS_HELP, rich_help_panel=OBJECTS)
     ] = "groups",
 ) -> None:
     """Show the strokes, objects, control points, Delaunay mesh and canvas mapping of an SVG sketch, or summarise a run folder."""

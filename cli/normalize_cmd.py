@@ -10,35 +10,40 @@ from rich.markup import escape
 
 from sketchmotion.errors import InputError
 
-from .choices import FIT_HELP, Fit
+from .choices import Fit
 from .common import check_finite_options, check_output_file, console, err_console, guarded
+from .panels import INPUT_OUTPUT, OBJECTS, PanelledCommand
 
 
 def register(app: typer.Typer) -> None:
     """Add the ``normalize`` command to the application."""
-    app.command("normalize", help="Rewrite an SVG sketch as plain cubic Bézier strokes with resolved styles.")(normalize)
+    app.command("normalize", cls=PanelledCommand, help="Rewrite an SVG sketch as plain cubic Bézier strokes with resolved styles.")(normalize)
 
 
 @guarded
 def normalize(
     source: Annotated[Path, typer.Argument(help="The SVG sketch to normalize.", show_default=False)],
-    output: Annotated[Path, typer.Option("--output", "-o", help="Where to write the normalized SVG.", show_default=False)],
+    output: Annotated[Path, typer.Option("--output", "-o", metavar="FILE", help="Where to write the normalized SVG.", show_default=False, rich_help_panel=INPUT_OUTPUT)],
     canvas: Annotated[
         Optional[int],
         typer.Option(
             "--canvas",
+            metavar="PX",
             min=8,
             max=16384,
-            help="Write the drawing fitted into an N x N px canvas instead of keeping the input's viewBox and coordinates.",
+            help="Fit the drawing into a PX x PX canvas (default: keep its viewBox).",
+            rich_help_panel=INPUT_OUTPUT,
         ),
     ] = None,
-    fit: Annotated[Fit, typer.Option("--fit", help=f"With --canvas. {FIT_HELP}")] = Fit.content,
+    fit: Annotated[Fit, typer.Option("--fit", metavar="MODE", help="With --canvas: content (tight bounds) or viewbox (the page's frame).", rich_help_panel=INPUT_OUTPUT)] = Fit.content,
     max_segment_length: Annotated[
         Optional[float],
         typer.Option(
             "--max-segment-length",
+            metavar="PX",
             min=0.01,
-            help="Split cubic segments longer than this (px of the canvas, 256 unless --canvas) to add control points.",
+            help="Split longer segments (canvas px): more control points.",
+            rich_help_panel=OBJECTS,
         ),
     ] = None,
 ) -> None:
