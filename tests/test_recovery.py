@@ -93,8 +93,8 @@ def track_recover(sketch, target, steps=100):
 
 def test_wave_of_a_long_stroke_through_a_real_sketch():
     """The wine glass's first stroke (the bowl's 72-px left side) waving ±25° about its first point,
-    through the rest of the glass: the joint fit ends at 7.5–8 px of a 256-px canvas (README, "Motion
-    recovery"); the track fitter follows it to within 1.5 px (0.08 measured), LA + ARAP included."""
+    through the rest of the glass: the joint fit ends at 7.5–8 px of a 256-px canvas (docs/benchmarks.md,
+    "Motion recovery"); the track fitter follows it to within 1.5 px (0.08 measured), LA + ARAP included."""
     from conftest import EXAMPLES
 
     from sketchmotion import load_sketch

@@ -274,7 +274,7 @@ augmentation (the prior never saw a crop), t in [200, 900), LiveSketch's scale a
 weights raised 6x / 5x so a spin or a size change is as cheap per step as a translation, and the
 preset's LA / ARAP weights times 1/16: the paper's λ balance ModelScope's SDS gradient summed over
 4 x 24 x 32 x 32 latents, the toy's sums over 4 x 8 x 8 x 8 (48x fewer) against regularisers over
-3x fewer frames. Chosen from bench/toy_prior.py (README, "The toy prior")."""
+3x fewer frames. Chosen from bench/toy_prior.py (docs/toy-prior.md)."""
 
 
 def train_toy_prior(out: str | Path, config: TrainConfig, log: Callable[[str], None] = _log_default) -> Path:
