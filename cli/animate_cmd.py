@@ -263,6 +263,4 @@ def animate(
 
 
 def register(app: typer.Typer) -> None:
-    app.command("animate", cls=PanelledCommand, help="Animate a sketch from a text prompt (or retarget a motion with --target).")(
-        guarded(animate)
-    )
+    app.command("animate", cls=PanelledCommand, help="Animate a sketch from a text prompt (or retarget a motion with --target).")(guarded(animate))

@@ -27,7 +27,7 @@ COMMANDS = ("", *sorted(ROOT.commands))  # "": the root command's own help
 def render_help(name: str) -> str:
     """The plain text of ``sketchmotion [name] --help`` at :data:`COLUMNS` columns."""
     args = [name, "--help"] if name else ["--help"]
-    result = CliRunner().invoke(app, args, env={"COLUMNS": str(COLUMNS), "TERMINAL_WIDTH": str(COLUMNS), "NO_COLOR": "1"})
+    result = CliRunner().invoke(app, args, env={"COLUMNS": str(COLUMNS), "NO_COLOR": "1"})
     assert result.exit_code == 0, result.output
     return result.output
 
@@ -144,6 +144,6 @@ def test_the_measure_sees_a_narrow_column() -> None:
     ) -> None:
         """A command."""
 
-    result = CliRunner().invoke(squeezed, ["--help"], env={"COLUMNS": str(COLUMNS), "TERMINAL_WIDTH": str(COLUMNS)})
+    result = CliRunner().invoke(squeezed, ["--help"], env={"COLUMNS": str(COLUMNS)})
     widths = description_widths(typer.main.get_command(squeezed), result.output)
     assert widths["Options"] < MIN_DESCRIPTION_WIDTH
