@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
 if os.environ.get("PYTEST_XDIST_WORKER"):  # before torch loads: no OpenMP pool spinning beside the other worker
@@ -15,6 +16,8 @@ import torch
 from sketchmotion.host_memory import keep_freed_memory
 
 keep_freed_memory()  # as the CLI does: large CPU buffers reused, not page-faulted afresh every step
+# estimate counts kept on disk (sketchmotion.cost.disk_cache): a fresh folder per test process, never ~/.cache
+os.environ.setdefault("SKETCHMOTION_CACHE_DIR", tempfile.mkdtemp(prefix="sketchmotion-test-cache-"))
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"

@@ -10,19 +10,24 @@
   backward (built on the meta device: its work depends only on shapes), the regularisers LA and
   ARAP forward and backward (those whose λ > 0), these three with elementwise ops at one FLOP per
   output element.
+
+Both are kept on disk between runs (:mod:`.disk_cache`), so ``animate``'s estimate line costs a
+file read after the first run of a model and drawing.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
+import hashlib
 import json
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import torch
 
 from ..errors import ConfigError, MissingDependencyError
+from .disk_cache import remember
 from .flops import count_flops
 from .memory import track_memory
 from .model_configs import ModelConfigs
@@ -109,9 +114,30 @@ def _build_prior_twins(configs: ModelConfigs):
     return unet, vae, text_encoder, width
 
 
+def _int(value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ValueError(f"not a count: {value!r}")
+    return value
+
+
+def _prior_from_json(data: Any) -> PriorCounts:
+    """A :class:`PriorCounts` from the disk cache's JSON (every field a count; anything else raises)."""
+    fields = {name: _int(data[name]) for name in ("unet_call", "unet_transient", "vae_forward", "vae_forward_backward", "prompt_encoding")}
+    parameters = {str(part): _int(count) for part, count in dict(data["parameters"]).items()}
+    return PriorCounts(**fields, parameters=parameters)
+
+
 @functools.lru_cache(maxsize=16)
 def _count_prior_cached(key: str, max_tokens: int, num_frames: int, shape: tuple[int, int], unet_dtype: torch.dtype,
                         vae_dtype: torch.dtype) -> PriorCounts:
+    """:func:`_count_prior` kept per process and on disk (:mod:`.disk_cache`)."""
+    disk_key = [key, max_tokens, num_frames, list(shape), str(unet_dtype), str(vae_dtype)]
+    return remember("prior", disk_key, lambda: _count_prior(key, max_tokens, num_frames, shape, unet_dtype, vae_dtype),
+                    dataclasses.asdict, _prior_from_json)
+
+
+def _count_prior(key: str, max_tokens: int, num_frames: int, shape: tuple[int, int], unet_dtype: torch.dtype,
+                 vae_dtype: torch.dtype) -> PriorCounts:
     family, unet_config, vae_config, text_config_dict = json.loads(key)
     configs = ModelConfigs("", "", unet_config, vae_config, text_config_dict, max_tokens, family)
     unet, vae, text_encoder, width = _build_prior_twins(configs)
@@ -186,8 +212,37 @@ class SketchCounts:
     regularizers: tuple[str, ...]
 
 
+def _sketch_from_json(data: Any) -> SketchCounts:
+    """A :class:`SketchCounts` from the disk cache's JSON (anything malformed raises)."""
+    counts = {name: _int(data[name]) for name in ("render_forward", "render_backward", "motion_forward", "motion_backward",
+                                                   "regularizers_forward", "regularizers_backward", "motion_parameters")}
+    names = data["regularizers"]
+    if not isinstance(names, list) or not all(isinstance(name, str) for name in names):
+        raise ValueError("regularizers: not a list of names")
+    return SketchCounts(**counts, regularizers=tuple(names))
+
+
+def _sketch_key(config: RunConfig, sketch) -> list[Any]:
+    """What :func:`count_sketch` depends on: the drawing's tensors (by digest) and the run's settings."""
+    digest = hashlib.sha256()
+    for tensor in (sketch.points, sketch.segments, sketch.segment_widths, sketch.segment_object):
+        array = tensor.detach().cpu().contiguous()
+        digest.update(str((array.dtype, tuple(array.shape))).encode())
+        digest.update(array.numpy().tobytes())
+    digest.update(repr(sketch.canvas_size).encode())
+    optim = config.optim
+    return [digest.hexdigest(), config.motion_kind, dataclasses.asdict(config.motion), dataclasses.asdict(config.losses),
+            optim.num_frames, optim.render_size, optim.edge_start]
+
+
 def count_sketch(config: RunConfig, sketch) -> SketchCounts:
-    """Rasterizer, motion network and regularisers of ``sketch`` at the run's frames and size."""
+    """Rasterizer, motion network and regularisers of ``sketch`` at the run's frames and size (kept on
+    disk, :mod:`.disk_cache`: the same drawing and settings are counted once)."""
+    return remember("sketch", _sketch_key(config, sketch), lambda: _count_sketch(config, sketch), dataclasses.asdict,
+                    _sketch_from_json)
+
+
+def _count_sketch(config: RunConfig, sketch) -> SketchCounts:
     from ..losses import ARAPLoss, LengthAreaLoss
     from ..motion import build_motion_model
     from ..render import coverage_to_rgb, rasterize
