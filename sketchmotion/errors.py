@@ -24,6 +24,11 @@ class AnimationFileError(InputError):
     """An animation file (``.npz``) is missing or not one that :meth:`Animation.save` wrote."""
 
 
+class CheckpointError(InputError):
+    """A run folder's ``checkpoint.pt`` cannot be read safely (it holds more than tensors, numbers and
+    plain containers: an old or foreign checkpoint) or does not fit the run resumed from it."""
+
+
 class ConfigError(InputError):
     """An option or configuration value is out of range or inconsistent."""
 

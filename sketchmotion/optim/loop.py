@@ -19,7 +19,7 @@ from typing import Callable, Iterable, Sequence
 import torch
 
 from ..conventions import REFERENCE_CANVAS
-from ..errors import NonFiniteLossError
+from ..errors import CheckpointError, NonFiniteLossError
 from ..guidance.base import Guidance, guide_at_scales
 from ..motion import PathOptimizers, adam
 from ..render import coverage_to_rgb, rasterize
@@ -165,15 +165,19 @@ def optimise(
     checkpoint_path = RunFolder(run_dir).checkpoint_path if run_dir is not None else None
     writer = checkpoints if checkpoints is not None else CheckpointWriter()
     if resume and checkpoint_path is not None and checkpoint_path.exists():
-        state = load_checkpoint(checkpoint_path, map_location=device)
-        model.load_state_dict(state["model"])
-        opt_local.load_state_dict(state["opt_local"])
-        opt_global.load_state_dict(state["opt_global"])
-        if refiner is not None and state.get("refiner") is not None:
-            refiner.load_state_dict(state["refiner"])
-            opt_refine.load_state_dict(state["opt_refine"])
-        generator.set_state(state["generator"])
-        torch.set_rng_state(state["torch_rng"])
+        state = load_checkpoint(checkpoint_path, map_location=device)  # weights only: tensors and plain values
+        try:
+            model.load_state_dict(state["model"])
+            opt_local.load_state_dict(state["opt_local"])
+            opt_global.load_state_dict(state["opt_global"])
+            if refiner is not None and state.get("refiner") is not None:
+                refiner.load_state_dict(state["refiner"])
+                opt_refine.load_state_dict(state["opt_refine"])
+            generator.set_state(state["generator"].cpu())
+            torch.set_rng_state(state["torch_rng"].cpu())
+        except (RuntimeError, KeyError, ValueError, TypeError, IndexError) as exc:  # another network's or a damaged state
+            first = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else type(exc).__name__
+            raise CheckpointError(f"{checkpoint_path} does not fit this run ({first}); delete it to start from step 0") from None
         history = list(state["history"])
         start_step = int(state["step"])
 

@@ -24,9 +24,13 @@ from enum import Enum
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+import numpy as np
+
 from ..animation import Animation
-from ..errors import AnimationFileError, ConfigError, InputError
+from ..bounded_io import check_regular_file
+from ..errors import AnimationFileError, CheckpointError, ConfigError, InputError
 from ..io import atomic_path, atomic_write_text
+from ..limits import MAX_CHECKPOINT_BYTES
 
 CONFIG_NAME = "config.json"
 CHECKPOINT_NAME = "checkpoint.pt"
@@ -110,18 +114,101 @@ def comparable_config(config: Mapping[str, Any] | None) -> Any:
 
 
 def load_checkpoint(path: str | os.PathLike, map_location: Any = None) -> dict[str, Any]:
-    """The state dict of a ``checkpoint.pt`` (written by :func:`save_checkpoint`)."""
+    """The state dict of a ``checkpoint.pt`` (written by :func:`save_checkpoint`).
+
+    Read with ``weights_only=True``: torch's restricted unpickler builds only tensors, numbers,
+    strings and plain containers, and refuses anything else. A checkpoint is shared data (run
+    folders are copied between people and machines, a batch ``--out`` lives on shared disks), and a
+    full unpickle would run whatever code the file names. A checkpoint that needs more (an old or
+    foreign one), or that is not a state dict of :func:`save_checkpoint`'s form, is a
+    :class:`CheckpointError` (one line, CLI exit code 2), never a crash.
+    """
+    import pickle
+
     import torch
 
-    return torch.load(Path(path), map_location=map_location, weights_only=False)
+    path = Path(path)
+    check_regular_file(path, "checkpoint", MAX_CHECKPOINT_BYTES, CheckpointError)
+    try:
+        state = torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError:
+        raise CheckpointError(
+            f"{path} holds more than tensors and plain values (an old or foreign checkpoint); it is not loaded, since "
+            "unpickling it could run code: delete it to start the run from step 0"
+        ) from None
+    except Exception as exc:  # a damaged file: torch raises RuntimeError, EOFError, ValueError, ... by where it breaks
+        raise CheckpointError(f"{path} is not a readable checkpoint ({type(exc).__name__}); delete it to start the run from step 0") from None
+    return check_checkpoint_state(state, path)
+
+
+_CHECKPOINT_KEYS = ("step", "model", "opt_local", "opt_global", "generator", "torch_rng", "history")
+"""What every checkpoint holds (``refiner``, ``opt_refine`` and ``config`` may be None)."""
+
+
+def check_checkpoint_state(state: Any, path: str | os.PathLike) -> dict[str, Any]:
+    """``state`` when it has the form :func:`save_checkpoint` writes (the keys, a step >= 0, state
+    dicts, RNG states as byte tensors, a history of rows); :class:`CheckpointError` naming the first difference."""
+    import torch
+
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{path} is not a sketchmotion checkpoint (not a state dict)")
+    missing = [key for key in _CHECKPOINT_KEYS if key not in state]
+    if missing:
+        raise CheckpointError(f"{path} is not a sketchmotion checkpoint (no {missing[0]!r})")
+    step = state["step"]
+    if isinstance(step, bool) or not isinstance(step, int) or step < 0:
+        raise CheckpointError(f"{path}: step must be an integer >= 0")
+    for key in ("model", "opt_local", "opt_global"):
+        if not isinstance(state[key], dict):
+            raise CheckpointError(f"{path}: {key} must be a state dict")
+    for key in ("refiner", "opt_refine"):
+        if state.get(key) is not None and not isinstance(state[key], dict):
+            raise CheckpointError(f"{path}: {key} must be a state dict or None")
+    for key in ("generator", "torch_rng"):
+        value = state[key]
+        if not (isinstance(value, torch.Tensor) and value.dtype == torch.uint8 and value.ndim == 1):
+            raise CheckpointError(f"{path}: {key} must be a random generator's state (a byte tensor)")
+    history = state["history"]
+    if not isinstance(history, list) or not all(isinstance(row, dict) for row in history):
+        raise CheckpointError(f"{path}: history must be a list of rows")
+    return state
+
+
+def plain_state(value: Any) -> Any:
+    """``value`` with everything :func:`load_checkpoint`'s weights-only reader refuses made plain:
+    numpy arrays and scalars become tensors and numbers, enums their values, paths strings; dicts,
+    lists and tuples are rebuilt. Tensors, numbers, strings, None are kept."""
+    import torch
+
+    if isinstance(value, Enum):
+        return plain_state(value.value)
+    if value is None or isinstance(value, (torch.Tensor, bool, int, float, str, bytes)):
+        return value
+    if isinstance(value, np.ndarray):
+        return torch.from_numpy(np.ascontiguousarray(value))
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    if isinstance(value, (torch.dtype, torch.device)):
+        return str(value)
+    if isinstance(value, Mapping):
+        return {plain_state(key): plain_state(item) for key, item in value.items()}
+    if isinstance(value, tuple):
+        return tuple(plain_state(item) for item in value)
+    if isinstance(value, list):
+        return [plain_state(item) for item in value]
+    raise TypeError(f"cannot write a {type(value).__name__} into a checkpoint (only tensors, numbers, texts and containers)")
 
 
 def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any]) -> None:
-    """Write a checkpoint atomically (a Ctrl-C while saving leaves the previous one)."""
+    """Write a checkpoint atomically (a Ctrl-C while saving leaves the previous one), every value made
+    plain (:func:`plain_state`) so that :func:`load_checkpoint`'s weights-only reader takes it back."""
     import torch
 
+    plain = plain_state(dict(state))
     with atomic_path(path) as tmp:
-        torch.save(dict(state), tmp)
+        torch.save(plain, tmp)
 
 
 def snapshot(value: Any) -> Any:
