@@ -66,6 +66,11 @@ def inspect(
     _inspect_svg(target, output, as_json, canvas, max_segment_length, size, fit.value, objects)
 
 
+def _number_text(value) -> str:
+    """A history value as the table shows it: a number to 4 digits, anything else (null, text) as it is."""
+    return f"{value:.4g}" if isinstance(value, (int, float)) and not isinstance(value, bool) else str(value)
+
+
 def _inspect_run(run_dir: Path, as_json: bool, pictures: bool) -> None:
     from sketchmotion.animation import Animation
     from sketchmotion.evaluation import motion_metrics
@@ -107,7 +112,9 @@ def _inspect_run(run_dir: Path, as_json: bool, pictures: bool) -> None:
         "written": written,
     }
     if as_json:
-        typer.echo(json.dumps(facts, indent=2))
+        from sketchmotion.bounded_io import finite_json
+
+        typer.echo(json.dumps(finite_json(facts), indent=2, allow_nan=False))  # strict JSON: no NaN / Infinity
         return
     table = Table(title=f"run {escape(str(run_dir))}", show_header=False, title_justify="left")
     table.add_column("fact", style="bold")
@@ -120,7 +127,7 @@ def _inspect_run(run_dir: Path, as_json: bool, pictures: bool) -> None:
     if target_rms is not None:
         table.add_row("target RMS", f"{target_rms:.4g} px (control points vs the target animation)")
     if last:
-        table.add_row("last step", escape("  ".join(f"{k} {v:.4g}" for k, v in last.items())))
+        table.add_row("last step", escape("  ".join(f"{k} {_number_text(v)}" for k, v in last.items())))
     for key, value in facts["motion_metrics"].items():
         table.add_row(key.replace("_", " "), f"{value:.4g}" if isinstance(value, (int, float)) else escape(str(value)))
     for picture in facts["pictures"]:

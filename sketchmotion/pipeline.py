@@ -19,7 +19,7 @@ import torch
 
 from .animation import Animation
 from .device import resolve_device, resolve_dtype
-from .errors import ConfigError, Interrupted
+from .errors import AnimationFileError, ConfigError, Interrupted
 from .optim import OptimResult, RunConfig, StepInfo, fit, optimise
 from .runs.folder import ANIMATION_NAME, CHECKPOINT_NAME, CONFIG_NAME, HISTORY_NAME, RunFolder
 from .optim.model_defaults import vocabulary_warning
@@ -209,10 +209,11 @@ def generated_clip(config: RunConfig, sketch, device: torch.device, log: Callabl
     (:class:`~sketchmotion.guidance.generate.VideoGenerator`) from the still sketch at the model's
     frame size, seeded by ``optim.seed``."""
     if folder is not None and folder.generated_path.exists():
-        import numpy as np
-
-        with np.load(folder.generated_path) as data:
-            frames = torch.from_numpy(data["frames"].copy())
+        frames = torch.from_numpy(folder.generated_clip())  # (F, H, W, 3) uint8, its size checked before it is read
+        if frames.shape[0] != config.optim.num_frames:
+            raise AnimationFileError(
+                f"{folder.generated_path} has {frames.shape[0]} frames, the run {config.optim.num_frames}; delete it to sample again"
+            )
         log(f"generated clip read from {folder.generated_path}")
         return frames.permute(0, 3, 1, 2).float() / 255.0
     if not config.prompt:
@@ -310,7 +311,7 @@ def animate(
 
     from .writers import check_outputs
 
-    config.optim.validate()
+    config.check()  # every setting's type and range (as a saved config.json's), before anything loads
 
     if not (isinstance(config.fps, (int, float)) and math.isfinite(config.fps) and config.fps > 0):
         raise ConfigError(f"fps must be a finite number > 0, got {config.fps!r}")  # before anything is loaded
@@ -321,6 +322,8 @@ def animate(
     if outputs:
         check_outputs(list(outputs))  # a bad -o fails now, not after the whole run
     run_dir = Path(run_dir) if run_dir is not None else default_run_dir(config.sketch)
+    # the sketch, target and objects file as absolute paths in config.json, the metadata and the checkpoint
+    config = config.with_absolute_paths()
     folder = RunFolder(run_dir)
     if resume:
         folder.require_config()
@@ -364,7 +367,7 @@ def animate(
         regularizers.append(ARAPLoss(sketch, losses).to(device))
 
     run_dir.mkdir(parents=True, exist_ok=True)
-    config.save(folder.config_path)
+    config.save(folder.config_path)  # with absolute paths (see above): a resume from elsewhere reads the same files
     if generated is not None and not folder.generated_path.exists():
         write_generated(folder, generated, config.fps)
     if on_ready is not None:

@@ -62,7 +62,8 @@ def test_run_config_round_trip(tmp_path):
     cfg.optim.steps = 7
     cfg.save(tmp_path / "config.json")
     back = RunConfig.load(tmp_path / "config.json")
-    assert back.to_dict() == cfg.to_dict()
+    # a relative path of a config.json is relative to its folder (animate itself writes absolute ones)
+    assert back.to_dict() == {**cfg.to_dict(), "sketch": str(tmp_path / "a.svg")}
 
 
 def test_presets_are_data_and_every_one_sets_the_loss_weights():

@@ -18,7 +18,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from ..bounded_io import parse_json, read_text
 from ..errors import InputError
+from ..limits import MAX_MANIFEST_BYTES, MAX_SEED
 from .motion_metrics import MOTION_METRIC_KEYS
 
 CONSISTENCY = "sketch_to_video_consistency"
@@ -131,19 +133,13 @@ def read_manifest(path: str | os.PathLike, *, require: Sequence[str] = ("result"
     naming the line.
     """
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise InputError(f"manifest not found: {path}")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read manifest {path}: {exc}") from None
+    text = read_text(path, "manifest", MAX_MANIFEST_BYTES)  # a regular file: a FIFO is refused, not waited on
     base = path.parent
     records: list[tuple[int, Any]] = []
     if path.suffix.lower() == ".json":  # {sketch path: prompt}, like examples/prompts.json
-        try:
-            mapping = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{path}: not JSON ({exc.msg} at line {exc.lineno})") from None
+        mapping = parse_json(text, str(path))
         if not isinstance(mapping, dict) or not all(isinstance(value, str) for value in mapping.values()):
             raise InputError(f"{path}: a .json manifest must be an object {{sketch path: prompt}}; use .jsonl for lines")
         records = [(index + 1, {"sketch": key, "prompt": value}) for index, (key, value) in enumerate(mapping.items())]
@@ -155,6 +151,8 @@ def read_manifest(path: str | os.PathLike, *, require: Sequence[str] = ("result"
                 records.append((number, json.loads(line)))
             except json.JSONDecodeError as exc:
                 raise InputError(f"{path}:{number}: not a JSON line ({exc.msg})") from None
+            except (ValueError, RecursionError) as exc:  # a number of over 4300 digits, nesting too deep
+                raise InputError(f"{path}:{number}: not a usable JSON line ({type(exc).__name__})") from None
     entries = []
     for number, record in records:
         if not isinstance(record, dict):
@@ -166,8 +164,8 @@ def read_manifest(path: str | os.PathLike, *, require: Sequence[str] = ("result"
             if record.get(key) is not None and not isinstance(record[key], str):
                 raise InputError(f"{path}:{number}: {key} must be a string")
         seed = record.get("seed")
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
-            raise InputError(f"{path}:{number}: seed must be an integer >= 0")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED):
+            raise InputError(f"{path}:{number}: seed must be an integer in [0, {MAX_SEED}]")
         resolved: dict[str, Path | None] = {}
         for key in ("result", "sketch"):
             value = record.get(key)

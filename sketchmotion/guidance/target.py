@@ -27,7 +27,7 @@ import torch
 import torch.nn.functional as F
 
 from ..errors import InputError
-from ..video_io import is_video, read_video_frames
+from ..video_io import is_video, read_video_frames, video_info
 from .base import GuidanceResult
 
 
@@ -208,8 +208,8 @@ def target_frame_count(path: str | Path) -> int:
 
         return Animation.load(path).num_frames
     if is_video(path):
-        # decoded, not read from metadata: the ffmpeg plugin reports an unknown MP4 length as inf
-        return int(read_video_frames(path, "target video").shape[0])
+        # a GIF's from its blocks, a video's by streaming it (an MP4's declared length is unreliable); no frame kept
+        return video_info(path, "target video").frames
     raise InputError(f"unsupported target {path.name}: use an animation .npz, .gif or .mp4")
 
 
@@ -244,11 +244,14 @@ def load_target_frames(path: str | Path, sketch, num_frames: int, size: int, ren
         with torch.no_grad():
             return render(points, sketch, size).float()
     if is_video(path):
-        video = read_video_frames(path, "target video")  # (N, H, W, 3) uint8 over white
+        video = read_video_frames(path, "target video")  # (N, H, W, 3) uint8 over white, within the pixel budget
         if video.shape[0] != num_frames:
             raise InputError(f"target video has {video.shape[0]} frames; pass --frames {video.shape[0]}")
-        frames = torch.from_numpy(video.astype(np.float32) / 255.0).permute(0, 3, 1, 2)
-        if frames.shape[-1] != size or frames.shape[-2] != size:
-            frames = F.interpolate(frames, size=(size, size), mode="area" if frames.shape[-1] > size else "bilinear")
-        return frames.clamp(0, 1)
+        resized = []
+        for frame in video:  # one frame in float32 at a time: memory stays that of the uint8 clip
+            image = torch.from_numpy(frame.astype(np.float32) / 255.0).permute(2, 0, 1)[None]
+            if image.shape[-1] != size or image.shape[-2] != size:
+                image = F.interpolate(image, size=(size, size), mode="area" if image.shape[-1] > size else "bilinear")
+            resized.append(image[0])
+        return torch.stack(resized).clamp(0, 1)
     raise InputError(f"unsupported target {path.name}: use an animation .npz, .gif or .mp4")

@@ -127,6 +127,8 @@ class OptimConfig:
             (self.checkpoint_every >= 1, "checkpoint-every must be >= 1"),
             (self.edge_start > 0 and self.edge_end > 0, "edge widths must be > 0"),
             (self.refine_steps >= 0, "refine-steps must be >= 0"),
+            (len(self.adam_betas) == 2 and all(0 <= beta < 1 for beta in self.adam_betas), "adam betas must be in [0, 1)"),
+            (self.adam_eps >= 0, "adam eps must be >= 0"),
         ]
         for ok, message in checks:
             if not ok:
@@ -188,25 +190,33 @@ class RunConfig:
     def from_dict(cls, data: Mapping[str, Any]) -> "RunConfig":
         """The config of a ``to_dict()`` dict (a saved ``config.json``); keys it leaves out keep their defaults.
 
+        Every value is checked against its field's type and range first
+        (:func:`~sketchmotion.optim.config_check.check_config_data`: the CLI options' ranges), so a
+        saved config can ask for nothing a command line could not.
+
         Raises:
-            ConfigError: a key that is not a setting (naming every such key), or a section that is not an object.
+            ConfigError: a key that is not a setting (naming every such key), a section that is not an
+                object, or the first value of the wrong type or out of range (naming it).
         """
         if not isinstance(data, Mapping):
             raise ConfigError(f"a run config must be an object, got {type(data).__name__}")
+        from .config_check import check_config_data
+
         unknown = [key for key in data if key not in _TOP_LEVEL and key not in _SECTIONS]
-        kwargs: dict[str, Any] = {}
         for key, value in data.items():
+            if key in _SECTIONS and not isinstance(value, Mapping):
+                raise ConfigError(f"run config section {key!r} must be an object, got {type(value).__name__}")
             if key in _SECTIONS:
-                if not isinstance(value, Mapping):
-                    raise ConfigError(f"run config section {key!r} must be an object, got {type(value).__name__}")
-                names = _field_names(_SECTIONS[key])
-                unknown += [f"{key}.{name}" for name in value if name not in names]
-                kwargs[key] = _SECTIONS[key](**{name: _from_json(item) for name, item in value.items() if name in names})
-            elif key in _TOP_LEVEL:
-                kwargs[key] = value
+                unknown += [f"{key}.{name}" for name in value if name not in _field_names(_SECTIONS[key])]
         if unknown:
             raise ConfigError(f"unknown setting(s) {', '.join(unknown)} (made by another version of sketchmotion?)")
-        return cls(**kwargs)
+        data = check_config_data(data, _SECTIONS, cls)  # every value's type and range, before anything is built
+        kwargs: dict[str, Any] = {}
+        for key, value in data.items():
+            kwargs[key] = _SECTIONS[key](**value) if key in _SECTIONS else value
+        config = cls(**kwargs)
+        config.optim.validate()
+        return config
 
     def with_overrides(self, overrides: Mapping[str, Any] | None = None, /, **settings: Any) -> "RunConfig":
         """A copy with settings changed, the one way the CLI and ``ablate`` assemble a config.
@@ -239,6 +249,37 @@ class RunConfig:
                 setattr(getattr(config, section), name, _from_json(value))
         return config
 
+    def check(self) -> None:
+        """Raise :class:`ConfigError` for the first setting of the wrong type or out of range: the
+        checks a loaded ``config.json`` passes (:meth:`from_dict`), for a config built in code or
+        from command-line options (``--seed 2**80`` is one line, not a crash in the first draw)."""
+        type(self).from_dict(self.to_dict())
+
+    def with_absolute_paths(self, base: str | Path | None = None) -> "RunConfig":
+        """A copy whose file paths (``sketch``, ``target``, an objects file) are absolute: a relative
+        one joined to ``base`` (None: the current folder), nothing else changed.
+
+        ``animate`` saves ``config.json`` with absolute paths, so a run resumed from another folder
+        reads the same files; :meth:`load` resolves the relative paths of a config written by hand
+        against the run folder (never against the folder ``--resume`` happens to be run from).
+        """
+        from ..svg.objects import OBJECT_MODES
+
+        root = Path(base) if base is not None else Path.cwd()
+
+        def absolute(value: str) -> str:
+            path = Path(value).expanduser()
+            return str(path if path.is_absolute() else (root / path).absolute())
+
+        config = copy.deepcopy(self)
+        if config.sketch:
+            config.sketch = absolute(config.sketch)
+        if config.target:
+            config.target = absolute(config.target)
+        if config.objects and config.objects not in OBJECT_MODES:
+            config.objects = absolute(config.objects)
+        return config
+
     def save(self, path: str | Path) -> None:
         from ..io import atomic_write_text
 
@@ -246,12 +287,15 @@ class RunConfig:
 
     @classmethod
     def load(cls, path: str | Path) -> "RunConfig":
-        """Read a ``config.json`` (:func:`~sketchmotion.runs.read_config_file`); :class:`ConfigError` naming the file."""
+        """Read a ``config.json`` (:func:`~sketchmotion.runs.read_config_file`); :class:`ConfigError` naming the file.
+
+        Its relative file paths are relative to the folder that holds it (:meth:`with_absolute_paths`).
+        """
         from ..runs.folder import read_config_file
 
         data = read_config_file(path)
         try:
-            return cls.from_dict(data)
+            return cls.from_dict(data).with_absolute_paths(Path(path).parent)
         except (ConfigError, TypeError) as exc:
             raise ConfigError(f"cannot read run config {path}: {exc}") from None
 

@@ -27,10 +27,11 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..animation import Animation
-from ..bounded_io import check_regular_file
+from ..bounded_io import check_regular_file, finite_json, read_bytes, read_json, read_npz
 from ..errors import AnimationFileError, CheckpointError, ConfigError, InputError
 from ..io import atomic_path, atomic_write_text
-from ..limits import MAX_CHECKPOINT_BYTES
+from ..limits import MAX_CHECKPOINT_BYTES, MAX_CONFIG_BYTES, MAX_HISTORY_BYTES, MAX_NPZ_BYTES, MAX_RUN_LOG_BYTES
+from ..video_io import check_video_budget
 
 CONFIG_NAME = "config.json"
 CHECKPOINT_NAME = "checkpoint.pt"
@@ -78,25 +79,23 @@ class RunStatus(str, Enum):
 def read_config_file(path: str | os.PathLike) -> dict[str, Any]:
     """The JSON object of a ``config.json``; :class:`ConfigError` when it is unreadable or not an object."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ConfigError(f"cannot read run config {path}: {exc}") from None
+    data = read_json(path, "run config", MAX_CONFIG_BYTES, ConfigError)  # a regular file of at most 1 MB
     if not isinstance(data, dict):
         raise ConfigError(f"cannot read run config {path}: not a JSON object")
     return data
 
 
 def read_history_file(path: str | os.PathLike) -> list[dict[str, Any]]:
-    """The rows of a ``history.json`` (a JSON list of dicts); :class:`AnimationFileError` otherwise."""
+    """The rows of a ``history.json`` (a JSON list of dicts); :class:`AnimationFileError` otherwise.
+
+    A NaN or infinite value (``NaN``, ``Infinity``: Python's JSON reads them) is None in the rows,
+    so that what is printed of them (``inspect --json``) is strict JSON.
+    """
     path = Path(path)
-    try:
-        rows = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise AnimationFileError(f"cannot read the loss history {path} ({exc.__class__.__name__})") from None
+    rows = read_json(path, "loss history", MAX_HISTORY_BYTES, AnimationFileError)
     if not isinstance(rows, list) or not all(isinstance(row, dict) for row in rows):
         raise AnimationFileError(f"{path} is not a loss history (a JSON list of objects)")
-    return rows
+    return finite_json(rows)
 
 
 def comparable_config(config: Mapping[str, Any] | None) -> Any:
@@ -392,6 +391,25 @@ class RunFolder:
         """The run's :class:`Animation` (see :meth:`require_animation`)."""
         return Animation.load(self.require_animation())
 
+    def generated_clip(self) -> np.ndarray:
+        """``generated.npz``'s clip, ``(F, H, W, 3)`` uint8 RGB, its declared shape checked before it is
+        inflated (F <= :data:`~sketchmotion.limits.MAX_FRAMES`, H x W <= :data:`~sketchmotion.limits.MAX_VIDEO_FRAME_PIXELS`,
+        all <= :data:`~sketchmotion.limits.MAX_VIDEO_PIXELS`); :class:`AnimationFileError` otherwise."""
+        path = self.generated_path
+
+        def check(name: str, shape: tuple[int, ...], dtype: np.dtype) -> bool:
+            if name != "frames":
+                return False
+            if dtype != np.uint8 or len(shape) != 4 or shape[3] != 3 or min(shape) < 1:
+                raise AnimationFileError(f"{path}: frames must be (frames, height, width, 3) uint8, it declares {shape} {dtype}")
+            check_video_budget(shape[0], shape[2], shape[1], f"{path}", AnimationFileError)
+            return True
+
+        arrays = read_npz(path, "generated clip", check, MAX_NPZ_BYTES, AnimationFileError)
+        if "frames" not in arrays:
+            raise AnimationFileError(f"{path} holds no frames")
+        return arrays["frames"]
+
     def history(self) -> list[dict[str, Any]]:
         """The loss terms per step (``[]`` when there is no ``history.json``; a malformed one raises)."""
         return read_history_file(self.history_path) if self.history_path.is_file() else []
@@ -426,11 +444,12 @@ class RunFolder:
         """The events of ``attempts.jsonl`` (``[]`` without one; unreadable lines, e.g. a torn last line, are left out)."""
         if not self.attempts_path.is_file():
             return []
+        data = read_bytes(self.attempts_path, "attempts log", MAX_RUN_LOG_BYTES, InputError)
         events = []
-        for line in self.attempts_path.read_text(encoding="utf-8", errors="replace").splitlines():
+        for line in data.decode("utf-8", errors="replace").splitlines():
             try:
                 event = json.loads(line)
-            except json.JSONDecodeError:
+            except (ValueError, RecursionError):  # a torn line, a 5000-digit number, deep nesting
                 continue
             if isinstance(event, dict):
                 events.append(event)
@@ -443,7 +462,7 @@ class RunFolder:
 
     # ---- writing
     def write_history(self, history: Sequence[Mapping[str, Any]]) -> Path:
-        return atomic_write_text(self.history_path, json.dumps(list(history)))
+        return atomic_write_text(self.history_path, json.dumps(finite_json(list(history)), allow_nan=False))  # strict JSON
 
     def append_attempt(self, event: Mapping[str, Any]) -> None:
         """Append one event to ``attempts.jsonl``: one line in one write, flushed to disk (a log, so not atomic-renamed)."""

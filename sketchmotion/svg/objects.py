@@ -18,7 +18,8 @@ own prompt). :func:`assign_objects` sets every stroke's ``Stroke.object_id`` by 
   ``strokes`` are stroke indices (as ``inspect`` numbers them); ``ids`` are group or element ids
   as the reader records them (a stroke matches when its ``group`` or its element's ``id`` is one
   of them); an object may give both. Strokes no object names form one more object,
-  :data:`REST_ID`. ``prompts`` (optional, :func:`read_object_prompts`) gives a text prompt per
+  :data:`REST_ID` (a reserved id: an object of the file may not take it, or the strokes it does
+  not name would silently join it). ``prompts`` (optional, :func:`read_object_prompts`) gives a text prompt per
   object id.
 
 :func:`object_triangles` / :func:`sketch_triangles` triangulate each object on its own points,
@@ -27,7 +28,6 @@ so no triangle spans two objects; the ARAP loss and ``inspect`` use this mesh.
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import Any
@@ -35,9 +35,11 @@ from typing import Any
 import numpy as np
 import torch
 
+from ..bounded_io import parse_json, read_text
 from ..errors import InputError
 from ..geometry.bezier import bernstein, segment_control_points
 from ..geometry.mesh import delaunay_triangles
+from ..limits import MAX_OBJECTS_FILE_BYTES
 from .sketch import Sketch
 
 OBJECT_MODES = ("none", "groups", "auto")
@@ -168,16 +170,10 @@ def _stroke_samples(sketch: Sketch) -> tuple[np.ndarray, np.ndarray]:
 # ------------------------------------------------------------------------------------------ JSON files
 def _read_objects_json(path: Path) -> dict[str, Any]:
     """The checked top level of an objects file: ``objects`` a list of ``{"id", "strokes"?, "ids"?}``."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"objects file {str(path)!r} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"objects file {path.name} cannot be read: {exc.__class__.__name__}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"objects file {path.name} is not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
+    if not path.exists():
+        raise InputError(f"objects file {str(path)!r} does not exist")
+    # a regular file of at most MAX_OBJECTS_FILE_BYTES: a FIFO or /dev/zero is refused, not waited on or read forever
+    data = parse_json(read_text(path, "objects file", MAX_OBJECTS_FILE_BYTES), f"objects file {path.name}")
     if not isinstance(data, dict) or not isinstance(data.get("objects"), list):
         raise InputError(f"objects file {path.name} must be a JSON object with a list \"objects\"")
     unknown = sorted(set(data) - set(_JSON_KEYS))
@@ -196,6 +192,11 @@ def _read_objects_json(path: Path) -> dict[str, Any]:
             raise InputError(f"{where} needs a non-empty string \"id\"")
         if object_id in seen:
             raise InputError(f"objects file {path.name} defines object {object_id!r} twice")
+        if object_id == REST_ID:  # it would silently take every stroke the file does not name
+            raise InputError(
+                f"objects file {path.name}: the id {REST_ID!r} is reserved for the strokes no object names; "
+                "give the object another id (a prompt for \"rest\" guides those strokes)"
+            )
         seen.add(object_id)
         if "strokes" not in entry and "ids" not in entry:
             raise InputError(f"objects file {path.name}: object {object_id!r} needs \"strokes\" (indices) or \"ids\" (group ids)")
