@@ -52,7 +52,9 @@ from .cost import (
     seconds,
     track_memory,
 )
+from .bounded_io import read_json
 from .errors import ConfigError, InputError, MissingDependencyError
+from .limits import MAX_MODEL_CONFIG_BYTES
 from .optim.config import RunConfig
 from .pretrained.layouts import DEFAULT_TEXT_TO_VIDEO, RENAMED_HUB_IDS
 from .pretrained.toy import TOY_MODEL, TOY_MODEL_DIR
@@ -147,10 +149,7 @@ class ModelConfigs:
 def _read_json(path: Path) -> dict[str, Any]:
     if not path.is_file():
         raise ConfigError(f"cannot estimate: {path} is missing (a text-to-video model folder has unet/, vae/ and text_encoder/ configs)")
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"cannot read {path}: {exc}") from None
+    data = read_json(path, "model config", MAX_MODEL_CONFIG_BYTES, ConfigError)  # bounded, regular files only
     if not isinstance(data, dict):
         raise ConfigError(f"{path} must hold a JSON object")
     return data

@@ -72,6 +72,9 @@ MAX_MODEL_CONFIG_BYTES = 4 * MIB
 """Any JSON file of a model folder read by sketchmotion or by the loaders it calls
 (``model_index.json``, ``config.json``, ``scheduler_config.json``, ``sketchmotion.json``,
 a sharded weights index); the real ones are under 200 kB."""
+MAX_TOKENIZER_BYTES = 64 * MIB
+"""A tokenizer file of a model folder (``tokenizer.json``, ``vocab.json``, ``merges.txt``,
+``spiece.model``; UMT5's ``tokenizer.json`` is 16 MB)."""
 MAX_TRAIN_TIMESTEPS = 10_000
 """A model folder's ``num_train_timesteps`` (the scheduler allocates tables of this length; the
 real priors have 1000)."""

@@ -122,9 +122,12 @@ def resolve_prior_family(config: RunConfig) -> str:
         folder = model_folder(config.model)
         unet_config = folder / DENOISER_PART[family] / "config.json" if folder is not None else None
         if unet_config is not None and unet_config.is_file():
-            import json
+            from .pretrained.layouts import read_model_json
 
-            max_frames = json.loads(unet_config.read_text()).get("motion_max_seq_length", 32)
+            unet = read_model_json(unet_config, "UNet config")
+            max_frames = unet.get("motion_max_seq_length", 32) if isinstance(unet, dict) else 32
+            if isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 1:
+                raise ConfigError(f"{unet_config}: motion_max_seq_length must be an integer >= 1, got {str(max_frames)[:40]}")
         else:
             max_frames = 32
     check_frame_count(family, config.optim.num_frames, max_frames)

@@ -14,7 +14,6 @@ Progress leaves through ``report`` (:class:`WorkerState`); nothing is printed.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import socket
 import time
@@ -22,8 +21,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from ..errors import Interrupted, SketchMotionError
+from ..bounded_io import read_json
+from ..errors import InputError, Interrupted, SketchMotionError
 from ..io import atomic_write_text
+from ..limits import MAX_RUN_LOG_BYTES
 from ..runs.folder import RunFolder, RunStatus
 from .plan import BatchRun, BatchSettings
 from .results import DONE, FAILED, SKIPPED, BatchRow
@@ -89,9 +90,9 @@ def _cached_evaluation(folder: RunFolder, models):
 
     if not folder.eval_path.is_file():
         return None
-    try:
-        cached = json.loads(folder.eval_path.read_text())
-    except (OSError, json.JSONDecodeError):
+    try:  # a bounded regular file; anything unreadable is no cache
+        cached = read_json(folder.eval_path, "cached evaluation", MAX_RUN_LOG_BYTES)
+    except InputError:
         return None
     if not isinstance(cached, dict) or cached.get("request") != _eval_request(folder, models):
         return None

@@ -9,11 +9,14 @@ a run config wherever the user set nothing (and the chosen preset set nothing), 
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any, Iterable
 
-from ..pretrained.toy import TOY_MODEL, TOY_MODEL_DIR, model_defaults
-from .config import PRESETS, RunConfig
+from ..errors import ConfigError
+from ..pretrained.toy import DEFAULTS_FILE, TOY_MODEL, TOY_MODEL_DIR, model_defaults
+from .config import _SECTIONS as _SECTION_CLASSES, PRESETS, RunConfig
+from .config_check import check_config_data
 
 _SECTIONS = ("optim", "guidance", "motion", "losses")
 
@@ -27,8 +30,22 @@ def model_folder(model: str) -> Path | None:
 
 
 def _record(model: str) -> dict[str, Any]:
+    """The folder's :data:`~sketchmotion.pretrained.toy.DEFAULTS_FILE` record, its run settings
+    type- and range-checked as a ``config.json``'s (:mod:`.config_check`); ``{}`` for a hub id."""
     folder = model_folder(model)
-    return model_defaults(folder) if folder is not None else {}
+    if folder is None:
+        return {}
+    record = model_defaults(folder)
+    sections = {section: record[section] for section in _SECTIONS if section in record}
+    unknown = [f"{section}.{name}" for section, values in sections.items() for name in values
+               if name not in {f.name for f in dataclasses.fields(_SECTION_CLASSES[section])}]
+    if unknown:
+        raise ConfigError(f"{folder / DEFAULTS_FILE}: unknown setting(s) {', '.join(unknown)}")
+    try:
+        check_config_data(sections, _SECTION_CLASSES, RunConfig)
+    except ConfigError as exc:
+        raise ConfigError(f"{folder / DEFAULTS_FILE}: {exc}") from None
+    return record
 
 
 def model_settings(model: str, record: dict[str, Any] | None = None) -> dict[str, Any]:

@@ -33,6 +33,16 @@ def offline_requested(local_files_only: bool | None = None) -> bool:
     return bool(getattr(constants, "HF_HUB_OFFLINE", False))
 
 
+PICKLE_WEIGHTS_VARIABLE = "SKETCHMOTION_ALLOW_PICKLE_WEIGHTS"
+"""Set to ``1`` to load a model part that has only ``.bin`` (pickle) weights; without it only
+safetensors are read (:func:`~.loading.weights_format`)."""
+
+
+def pickle_weights_allowed() -> bool:
+    """Whether the user opted in to ``.bin`` weights (:data:`PICKLE_WEIGHTS_VARIABLE`, read at every call)."""
+    return os.environ.get(PICKLE_WEIGHTS_VARIABLE, "").strip().lower() in _TRUE
+
+
 def hub_endpoint() -> str:
     """The hub's base URL: ``HF_ENDPOINT`` (mirrors, private hubs) or ``https://huggingface.co``."""
     return (os.environ.get("HF_ENDPOINT") or "https://huggingface.co").rstrip("/")

@@ -19,13 +19,12 @@ A folder's family is read from ``model_index.json`` (``_class_name``, or the cla
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
 from ..errors import ConfigError, InputError
-from .layouts import _TOKENIZER_FILES, DEFAULT_TEXT_TO_VIDEO, TEXT_TO_VIDEO_LAYOUT, Layout, Part
+from .layouts import _TOKENIZER_FILES, DEFAULT_TEXT_TO_VIDEO, TEXT_TO_VIDEO_LAYOUT, Layout, Part, read_model_json
 
 FAMILIES = ("modelscope", "animatediff", "wan")
 """The prior families sketchmotion can load (``--prior-family``)."""
@@ -95,10 +94,7 @@ KNOWN_MODELS: Mapping[str, KnownModel] = {
 
 
 def _read_json(path: Path) -> dict:
-    try:
-        record = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{path} is unreadable ({exc})") from None
+    record = read_model_json(path)  # bounded, regular files only
     return record if isinstance(record, dict) else {}
 
 

@@ -15,15 +15,16 @@ Weights are ``<stem>[.<variant>].safetensors`` / ``.bin`` or a sharded index of 
 from __future__ import annotations
 
 import dataclasses
-import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Mapping, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import torch
 
-from ..errors import ConfigError
+from ..bounded_io import read_json
+from ..errors import ConfigError, InputError
+from ..limits import MAX_MODEL_CONFIG_BYTES
 
 DEFAULT_TEXT_TO_VIDEO = "ali-vilab/text-to-video-ms-1.7b"
 """Hub id of the ModelScope text-to-video model LiveSketch uses (1.7 B parameters)."""
@@ -123,6 +124,12 @@ class WeightFile:
     files: tuple[str, ...]
 
 
+def read_model_json(path: Path, what: str = "model file", error: type[InputError] = InputError) -> Any:
+    """The JSON value of one file of a model folder: a regular file of at most
+    :data:`~sketchmotion.limits.MAX_MODEL_CONFIG_BYTES` (a FIFO is refused, not waited on); ``error`` otherwise."""
+    return read_json(path, what, MAX_MODEL_CONFIG_BYTES, error)
+
+
 def is_weight_file(name: str) -> bool:
     """Whether the file name ``name`` is a weight file (or a sharded index) of either library."""
     return _WEIGHT_FILE.match(name) is not None
@@ -160,8 +167,8 @@ def folder_weights(folder: Path, library: str) -> list[WeightFile]:
         indexes = [name for name in weights.files if name.endswith(".index.json")]
         if indexes:
             try:
-                shard_names = set(json.loads((folder / indexes[0]).read_text())["weight_map"].values())
-            except (OSError, ValueError, KeyError, TypeError):
+                shard_names = set(read_model_json(folder / indexes[0], "weights index")["weight_map"].values())
+            except (InputError, KeyError, TypeError, AttributeError):  # unreadable: not a complete set
                 continue
             if not shard_names <= names:
                 continue

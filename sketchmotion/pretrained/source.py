@@ -12,9 +12,9 @@ missing and how to get it.
 
 from __future__ import annotations
 
-import json
 import os
 import re
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -22,6 +22,7 @@ from typing import Any, Iterable, Mapping
 import torch
 
 from ..errors import ConfigError, InputError, MissingDependencyError, ModelNotFoundError
+from ..limits import MAX_MODEL_CONFIG_BYTES, MAX_TOKENIZER_BYTES, MAX_TRAIN_TIMESTEPS
 from .toy import TOY_MODEL, TOY_MODEL_DIR
 from .environment import hub_cache_dir, library_versions, offline_requested, probe_hub
 from .layouts import (
@@ -37,6 +38,7 @@ from .layouts import (
     classify_weight_files,
     folder_weights,
     is_weight_file,
+    read_model_json,
 )
 
 _HUB_ID = re.compile(r"^(?:[A-Za-z0-9][\w.\-]*/)?[A-Za-z0-9][\w.\-]*$")
@@ -97,7 +99,53 @@ def _looks_like_path(model: str) -> bool:
     )
 
 
+def check_model_files(path: Path, layout: Layout) -> None:
+    """Refuse a model folder the loaders could hang on or be flooded by, before any of them reads it.
+
+    Every entry of the folder and of its parts' subfolders must be a folder or a regular file
+    (diffusers and transformers open whatever they find by name: a FIFO would block them forever);
+    its JSON files are at most :data:`~sketchmotion.limits.MAX_MODEL_CONFIG_BYTES` and its tokenizer
+    files :data:`~sketchmotion.limits.MAX_TOKENIZER_BYTES`; a scheduler's ``num_train_timesteps`` is an
+    integer in ``[1, MAX_TRAIN_TIMESTEPS]`` (the scheduler allocates tables of that length).
+
+    Raises:
+        InputError: naming the file and the limit.
+    """
+    folders = dict.fromkeys([path, *(path / part.subfolder for part in layout.parts if part.subfolder)])
+    for folder in folders:
+        if not folder.is_dir():
+            continue
+        for entry in folder.iterdir():
+            try:
+                info = entry.stat()
+            except OSError:  # a dangling link: the layout check or the loader names it
+                continue
+            if stat.S_ISDIR(info.st_mode):
+                continue
+            if not stat.S_ISREG(info.st_mode):
+                raise InputError(f"{entry} in the model folder is not a regular file (a FIFO or a device); refused")
+            name = entry.name
+            limit = (MAX_TOKENIZER_BYTES if name in _TOKENIZER_NAMES or name.endswith((".txt", ".model"))
+                     else MAX_MODEL_CONFIG_BYTES if name.endswith(".json") and not is_weight_file(name) else None)
+            if limit is not None and info.st_size > limit:
+                raise InputError(f"{entry} is too large ({info.st_size / 2**20:.0f} MB; the limit is {limit // 2**20} MB)")
+    for part in layout.parts:
+        scheduler_file = path / part.subfolder / "scheduler_config.json"
+        if part.name == "scheduler" and scheduler_file.is_file():
+            config = read_model_json(scheduler_file, "scheduler config")
+            steps = config.get("num_train_timesteps", 1000) if isinstance(config, dict) else None
+            if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= MAX_TRAIN_TIMESTEPS:
+                raise InputError(
+                    f"{scheduler_file}: num_train_timesteps must be an integer in [1, {MAX_TRAIN_TIMESTEPS}], got {str(steps)[:40]}"
+                )
+
+
+_TOKENIZER_NAMES = frozenset({"tokenizer.json", "vocab.json", "merges.txt", "spiece.model"})
+"""Tokenizer files, larger than configs (UMT5's ``tokenizer.json`` is 16 MB)."""
+
+
 def _source_from_folder(path: Path, model_id: str, revision: str | None, from_hub: bool, layout: Layout) -> ModelSource:
+    check_model_files(path, layout)
     weights = {}
     for part in layout.parts:
         if part.weights:
@@ -117,10 +165,7 @@ def _check_model_index(path: Path, layout: Layout) -> None:
     """A ``model_index.json`` that names another denoiser class means a different kind (family) of model."""
     if layout.kind not in _DENOISER_CLASSES or not (path / "model_index.json").is_file():
         return
-    try:
-        index = json.loads((path / "model_index.json").read_text())
-    except (OSError, ValueError) as exc:
-        raise ModelNotFoundError(f"{path}/model_index.json is unreadable ({exc})") from exc
+    index = read_model_json(path / "model_index.json", "model index", ModelNotFoundError)
     key, classes = _DENOISER_CLASSES[layout.kind]
     entry = index.get(key) if isinstance(index, dict) else None
     if isinstance(entry, list) and len(entry) == 2 and entry[1] not in (None, *classes):

@@ -16,7 +16,7 @@ import torch
 from ..device import resolve_device, resolve_dtype
 from .environment import library_versions
 from .families import DENOISER_PART, FAMILY_LAYOUTS, check_family, detect_family, family_of_hub_id
-from .layouts import DEFAULT_TEXT_TO_VIDEO, choose_variant
+from .layouts import DEFAULT_TEXT_TO_VIDEO, choose_variant, read_model_json
 from .loading import diffusers_kwargs, freeze, load_part, require
 from .toy import TOY_MODEL, model_defaults
 from .source import ModelSource, resolve_model_source
@@ -192,10 +192,8 @@ def load_text_to_video(
 def _load_motion_unet(source: ModelSource, diffusers: Any, diffusers_part: Any) -> Any:
     """AnimateDiff's ``UNetMotionModel``: saved whole in ``unet/``, or an SD-1.5 ``UNet2DConditionModel``
     there combined with ``motion_adapter/`` (``UNetMotionModel.from_unet2d``)."""
-    import json
-
-    config = json.loads((source.path / "unet" / "config.json").read_text())
-    if config.get("_class_name") == "UNet2DConditionModel":
+    config = read_model_json(source.path / "unet" / "config.json", "UNet config")
+    if isinstance(config, dict) and config.get("_class_name") == "UNet2DConditionModel":
         unet2d = diffusers_part("unet", diffusers.UNet2DConditionModel)
         adapter = diffusers_part("motion_adapter", diffusers.MotionAdapter)
         return diffusers.UNetMotionModel.from_unet2d(unet2d, adapter).to(unet2d.dtype)
@@ -208,10 +206,6 @@ _FLOW_SCHEDULERS = ("FlowMatchEulerDiscreteScheduler", "UniPCMultistepScheduler"
 def _flow_scheduler_class(source: ModelSource, diffusers: Any) -> Any:
     """The flow-matching scheduler class the folder's ``scheduler_config.json`` names (Wan ships UniPC
     with flow sigmas), or ``FlowMatchEulerDiscreteScheduler``."""
-    import json
-
-    try:
-        name = json.loads((source.path / "scheduler" / "scheduler_config.json").read_text()).get("_class_name")
-    except (OSError, ValueError):
-        name = None
+    config = read_model_json(source.path / "scheduler" / "scheduler_config.json", "scheduler config")
+    name = config.get("_class_name") if isinstance(config, dict) else None
     return getattr(diffusers, name if name in _FLOW_SCHEDULERS else "FlowMatchEulerDiscreteScheduler")

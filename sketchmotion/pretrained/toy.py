@@ -10,11 +10,15 @@ hold :data:`DEFAULTS_FILE`: its native clip (``num_frames``, ``size``), the run 
 
 from __future__ import annotations
 
-import json
+import math
 from pathlib import Path
 from typing import Any
 
+from ..bounded_io import read_json
 from ..errors import ConfigError
+from ..limits import (
+    MAX_CANVAS, MAX_MODEL_CONFIG_BYTES, MAX_MODEL_FRAME_SIZE, MAX_MODEL_NUM_FRAMES, MIN_CANVAS, MIN_FRAMES, MIN_RENDER_SIZE,
+)
 
 TOY_MODEL = "toy"
 """The reserved ``--model`` name of the shipped toy prior."""
@@ -24,15 +28,43 @@ DEFAULTS_FILE = "sketchmotion.json"
 """The file of a model folder that records its native clip, run settings and vocabulary."""
 
 
+_SETTINGS_SECTIONS = ("optim", "guidance", "motion", "losses")
+"""The run-config sections a :data:`DEFAULTS_FILE` may give values of."""
+
+
 def model_defaults(folder: str | Path) -> dict[str, Any]:
-    """The :data:`DEFAULTS_FILE` record of a model folder (``{}`` when it has none)."""
+    """The :data:`DEFAULTS_FILE` record of a model folder (``{}`` when it has none), its top level checked.
+
+    A bounded regular file (:data:`~sketchmotion.limits.MAX_MODEL_CONFIG_BYTES`) holding an object:
+    ``num_frames`` an integer in ``[MIN_FRAMES, MAX_MODEL_NUM_FRAMES]``, ``size`` in
+    ``[MIN_RENDER_SIZE, MAX_MODEL_FRAME_SIZE]``, ``canvas_size`` in ``[MIN_CANVAS, MAX_CANVAS]``,
+    ``loss_weight_scale`` a finite number >= 0, ``vocabulary`` a list of texts, ``motion_kind`` a
+    text, each of :data:`_SETTINGS_SECTIONS` an object (its values are checked as a run config's
+    when applied: :func:`~sketchmotion.optim.model_defaults.apply_model_defaults`).
+
+    Raises:
+        ConfigError: naming the file and the first bad value.
+    """
     path = Path(folder) / DEFAULTS_FILE
-    if not path.is_file():
+    if not path.exists():
         return {}
-    try:
-        record = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ConfigError(f"cannot read {path}: {exc}") from None
+    record = read_json(path, "model settings file", MAX_MODEL_CONFIG_BYTES, ConfigError)
     if not isinstance(record, dict):
         raise ConfigError(f"{path} must hold a JSON object")
+    for key, (low, high) in {"num_frames": (MIN_FRAMES, MAX_MODEL_NUM_FRAMES), "size": (MIN_RENDER_SIZE, MAX_MODEL_FRAME_SIZE),
+                             "canvas_size": (MIN_CANVAS, MAX_CANVAS)}.items():
+        value = record.get(key, low)
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+            raise ConfigError(f"{path}: {key} must be an integer in [{low}, {high}], got {str(value)[:40]}")
+    scale = record.get("loss_weight_scale", 1.0)
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not (math.isfinite(scale) and scale >= 0):
+        raise ConfigError(f"{path}: loss_weight_scale must be a finite number >= 0, got {str(scale)[:40]}")
+    vocabulary = record.get("vocabulary", [])
+    if not isinstance(vocabulary, list) or not all(isinstance(entry, str) for entry in vocabulary):
+        raise ConfigError(f"{path}: vocabulary must be a list of texts")
+    if not isinstance(record.get("motion_kind", ""), str):
+        raise ConfigError(f"{path}: motion_kind must be a text")
+    for section in _SETTINGS_SECTIONS:
+        if not isinstance(record.get(section, {}), dict):
+            raise ConfigError(f"{path}: {section} must be an object of run settings")
     return record
