@@ -17,6 +17,7 @@ protocol alone (no playlist or network input behind a video's name).
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
@@ -30,6 +31,8 @@ from .limits import MAX_VIDEO_FILE_BYTES, MAX_VIDEO_FRAME_PIXELS, MAX_VIDEO_FRAM
 VIDEO_SUFFIXES = (".gif", ".mp4", ".webm", ".mov", ".mkv", ".avi")
 """Files read as videos (frames only: no control points)."""
 
+_OVER_MAX_PIXELS = re.compile(r"Picture size (\d+)x(\d+) exceeds specified max pixel count")
+"""ffmpeg's log line when ``-max_pixels`` refused a stream's frames."""
 _DEMUXERS = {".mp4": "mp4", ".mov": "mov", ".webm": "matroska", ".mkv": "matroska", ".avi": "avi"}
 """The ffmpeg input format of each video suffix (no probing of the content for another format)."""
 
@@ -184,13 +187,18 @@ def _ffmpeg_frames(path: Path, what: str) -> Iterator:
         import imageio_ffmpeg
     except ImportError as exc:  # a dependency of sketchmotion: only a broken install lacks it
         raise InputError(f"cannot read {what} {path}: imageio-ffmpeg is not installed (reinstall sketchmotion)") from exc
-    params = ["-protocol_whitelist", "file", "-f", _DEMUXERS[suffix]]
+    # the decoder itself refuses frames over the budget before allocating them (ffmpeg needs ~256 MB to
+    # open a 4096 x 4096 H.264 stream otherwise); only local files, read by the suffix's demuxer
+    params = ["-max_pixels", str(MAX_VIDEO_FRAME_PIXELS), "-protocol_whitelist", "file", "-f", _DEMUXERS[suffix]]
     reader = imageio_ffmpeg.read_frames(str(path.resolve()), pix_fmt="rgb24", input_params=params)
     try:
         meta = next(reader)
         width, height = (int(side) for side in meta["size"])
     except Exception as exc:  # ffmpeg could not open it: IOError with its log, a header without a video stream
         reader.close()
+        oversized = _OVER_MAX_PIXELS.search(str(exc))
+        if oversized:
+            check_video_budget(1, int(oversized[1]), int(oversized[2]), f"{what} {path}")
         raise InputError(f"cannot read {what} {path}: {type(exc).__name__}: {_first_line(exc)}") from None
     try:
         check_video_budget(1, width, height, f"{what} {path}")

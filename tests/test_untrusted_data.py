@@ -6,31 +6,26 @@ frames, a ``config.json`` with wrong types or out-of-range values, a FIFO or ``/
 file is expected, a history holding NaN, a model folder asking for 1e9 timesteps or holding only
 pickle weights, an objects file defining ``rest``. Each must be one typed error (CLI exit code 2,
 one line), read within a small memory budget and without waiting. ``--resume`` from another
-folder reads the run's own sketch. The fuzz tests mutate valid npz, GIF and config.json files and
-accept only typed errors.
+folder reads the run's own sketch. The hostile files are built in ``hostile_files.py``; the fuzz
+of the same formats is ``test_fuzz_data.py``.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
-import struct
 import subprocess
 import sys
 import threading
-import zlib
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from sketchmotion import Animation
-from sketchmotion.errors import AnimationFileError, CheckpointError, ConfigError, InputError, ModelNotFoundError, SketchMotionError
+from sketchmotion.errors import AnimationFileError, CheckpointError, ConfigError, InputError, ModelNotFoundError
 from sketchmotion.evaluation.recovery import synthetic_sketch
 from sketchmotion.limits import MAX_FRAMES, MAX_SEED
 from sketchmotion.optim import RunConfig
@@ -38,6 +33,8 @@ from sketchmotion.runs.folder import RunFolder, RunStatus, load_checkpoint, save
 from sketchmotion.svg.writer import sketch_to_svg
 from sketchmotion.video_io import read_video_frames, video_info
 from sketchmotion_cli.app import app
+
+from hostile_files import DELETE, deflated_zeros, gif, header_member, mutated_header, npy_header, raw_zip, valid_header
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data" / "untrusted"
@@ -227,61 +224,16 @@ def test_a_checkpoint_of_another_form_is_one_typed_error(tmp_path, state, needle
 
 
 # ---------------------------------------------------------------------------------------------- npz
-def _npy_header(shape: tuple[int, ...], dtype: str) -> bytes:
-    header = {"descr": dtype, "fortran_order": False, "shape": shape}
-    text = repr(header).encode("latin1")
-    pad = 64 - (10 + len(text) + 1) % 64
-    return b"\x93NUMPY\x01\x00" + struct.pack("<H", len(text) + pad + 1) + text + b" " * pad + b"\n"
-
-
-def _deflated_zeros(prefix: bytes, zero_bytes: int) -> tuple[bytes, int]:
-    """A raw deflate stream of ``prefix`` then ``zero_bytes`` zeros, made in milliseconds: after a full
-    flush the compressor forgets its window, so every further MB of zeros compresses to the same bytes."""
-    chunk = 1 << 20
-    compressor = zlib.compressobj(9, zlib.DEFLATED, -15)
-    head = compressor.compress(prefix) + compressor.flush(zlib.Z_FULL_FLUSH)
-    first = compressor.compress(bytes(chunk)) + compressor.flush(zlib.Z_FULL_FLUSH)
-    block = compressor.compress(bytes(chunk)) + compressor.flush(zlib.Z_FULL_FLUSH)
-    assert block == compressor.compress(bytes(chunk)) + compressor.flush(zlib.Z_FULL_FLUSH)
-    stream = head + first + block * (zero_bytes // chunk - 3) + block + block + compressor.flush()
-    return stream, len(prefix) + zero_bytes // chunk * chunk
-
-
-def _raw_zip(path: Path, members: dict[str, tuple]) -> None:
-    """A zip of deflated members ``{name: (raw deflate stream, uncompressed size[, crc32])}``. A bomb's CRC
-    is left 0: computing it over GBs would take seconds, and a reader that inflates a bomb has lost
-    before it gets to check it."""
-    out, directory = bytearray(), bytearray()
-    for name, (data, size, *crc) in members.items():
-        encoded, crc32 = name.encode(), crc[0] if crc else 0
-        offset = len(out)
-        out += struct.pack("<IHHHHHIIIHH", 0x04034B50, 20, 0, 8, 0, 0, crc32, len(data), size, len(encoded), 0) + encoded + data
-        directory += struct.pack("<IHHHHHHIIIHHHHHII", 0x02014B50, 20, 20, 0, 8, 0, 0, crc32, len(data), size, len(encoded),
-                                 0, 0, 0, 0, 0, offset) + encoded
-    start = len(out)
-    out += directory + struct.pack("<IHHHHIIH", 0x06054B50, 0, 0, len(members), len(members), len(directory), start, 0)
-    path.write_bytes(bytes(out))
-
-
-def _valid_header(sketch) -> str:
-    return json.dumps({"format": "sketchmotion.animation", "version": 1, "fps": 8.0, "sketch": sketch.to_dict(), "metadata": {}})
-
-
-def _header_member(text: str) -> tuple[bytes, int]:
-    raw = _npy_header((), f"<U{len(text)}") + np.array(text).tobytes()
-    return zlib.compress(raw)[2:-4], len(raw), zlib.crc32(raw)
-
-
 def _npz_bombs(folder: Path) -> tuple[Path, Path]:
     """``bomb.npz``: 2 GB declared and 2 GB inflating from 2 MB; ``liar.npz``: its points declare 4
     frames of the sketch but inflate to 2 GB."""
     sketch = synthetic_sketch()
     gigabytes = 2 << 30
     bomb, liar = folder / "bomb.npz", folder / "liar.npz"
-    _raw_zip(bomb, {"points.npy": _deflated_zeros(_npy_header((1, gigabytes // 8, 2), "<f4"), gigabytes),
-                    "header.npy": _header_member(_valid_header(sketch))})
-    _raw_zip(liar, {"points.npy": _deflated_zeros(_npy_header((4, sketch.num_points, 2), "<f4"), gigabytes),
-                    "header.npy": _header_member(_valid_header(sketch))})
+    raw_zip(bomb, {"points.npy": deflated_zeros(npy_header((1, gigabytes // 8, 2), "<f4"), gigabytes),
+                    "header.npy": header_member(valid_header(sketch))})
+    raw_zip(liar, {"points.npy": deflated_zeros(npy_header((4, sketch.num_points, 2), "<f4"), gigabytes),
+                    "header.npy": header_member(valid_header(sketch))})
     return bomb, liar
 
 
@@ -296,26 +248,11 @@ def test_an_npz_bomb_is_refused_from_its_header_without_inflating(tmp_path):
 def test_a_valid_animation_of_too_many_frames_is_refused_before_reading(tmp_path):
     sketch = synthetic_sketch()
     path = tmp_path / "long.npz"
-    np.savez_compressed(path, points=np.zeros((MAX_FRAMES + 1, sketch.num_points, 2), np.float32), header=np.array(_valid_header(sketch)))
+    np.savez_compressed(path, points=np.zeros((MAX_FRAMES + 1, sketch.num_points, 2), np.float32), header=np.array(valid_header(sketch)))
     with pytest.raises(AnimationFileError, match=f"{MAX_FRAMES + 1} frames"):
         Animation.load(path)
     result = _cli("export", str(path), "-o", str(tmp_path / "a.svg"))
     assert result.exit_code == 2 and f"limit is 1 to {MAX_FRAMES}" in _one_error_line(result)
-
-
-def _mutated_header(sketch, path: tuple, value) -> str:
-    data = json.loads(_valid_header(sketch))
-    node = data
-    for key in path[:-1]:
-        node = node[key]
-    if value is _DELETE:
-        del node[path[-1]]
-    else:
-        node[path[-1]] = value
-    return json.dumps(data)
-
-
-_DELETE = object()
 
 
 @pytest.mark.parametrize("path, value, needle", [
@@ -331,8 +268,8 @@ _DELETE = object()
     (("sketch", "points"), "many", "points"),
     (("sketch", "canvas_size"), True, "canvas_size"),
     (("sketch", "canvas_size"), 10**9, "canvas_size"),
-    (("sketch", "mapping"), _DELETE, "missing 'mapping'"),
-    (("sketch",), _DELETE, "sketch"),
+    (("sketch", "mapping"), DELETE, "missing 'mapping'"),
+    (("sketch",), DELETE, "sketch"),
     (("fps",), "8", "fps"),
     (("fps",), 0, "fps"),
     (("version",), "2", "version"),
@@ -342,7 +279,7 @@ _DELETE = object()
 def test_malformed_animation_headers_are_one_typed_line(tmp_path, path, value, needle):
     sketch = synthetic_sketch()
     file = tmp_path / "bad.npz"
-    np.savez(file, points=np.repeat(sketch.points.numpy()[None], 2, 0), header=np.array(_mutated_header(sketch, path, value)))
+    np.savez(file, points=np.repeat(sketch.points.numpy()[None], 2, 0), header=np.array(mutated_header(sketch, path, value)))
     with pytest.raises(AnimationFileError, match=needle):
         Animation.load(file)
     result = _cli("export", str(file), "-o", str(tmp_path / "a.svg"))
@@ -354,12 +291,12 @@ def test_malformed_animation_headers_are_one_typed_line(tmp_path, path, value, n
 def test_npz_members_that_are_not_plain_arrays_are_refused(tmp_path):
     sketch = synthetic_sketch()
     pickled = tmp_path / "pickled.npz"
-    np.savez(pickled, points=np.array([object()], dtype=object), header=np.array(_valid_header(sketch)))
+    np.savez(pickled, points=np.array([object()], dtype=object), header=np.array(valid_header(sketch)))
     with pytest.raises(AnimationFileError, match="object"):
         Animation.load(pickled)
     for name, array in (("header not text", np.zeros(3)), ("points as ints", None)):
         other = tmp_path / "other.npz"
-        header = np.zeros(3) if array is not None else np.array(_valid_header(sketch))
+        header = np.zeros(3) if array is not None else np.array(valid_header(sketch))
         np.savez(other, points=np.zeros((2, sketch.num_points, 2), np.int32 if array is None else np.float32), header=header)
         with pytest.raises(AnimationFileError):
             Animation.load(other)
@@ -372,8 +309,8 @@ def test_npz_members_that_are_not_plain_arrays_are_refused(tmp_path):
 
 def test_a_generated_clip_is_bounded_like_a_video(tmp_path):
     folder = RunFolder(tmp_path)
-    header = _npy_header((MAX_FRAMES, 4096, 4096, 3), "|u1")
-    _raw_zip(folder.generated_path, {"frames.npy": _deflated_zeros(header, 64 << 20)})
+    header = npy_header((MAX_FRAMES, 4096, 4096, 3), "|u1")
+    raw_zip(folder.generated_path, {"frames.npy": deflated_zeros(header, 64 << 20)})
     with pytest.raises(AnimationFileError, match="4096 x 4096"):
         folder.generated_clip()
     np.savez_compressed(folder.generated_path, frames=np.zeros((3, 8, 8, 3), np.uint8))
@@ -381,24 +318,15 @@ def test_a_generated_clip_is_bounded_like_a_video(tmp_path):
 
 
 # ---------------------------------------------------------------------------------------------- GIF / MP4
-def _gif(screen: tuple[int, int], frame: tuple[int, int] = (1, 1), frames: int = 1) -> bytes:
-    """A GIF of ``frames`` one-colour frames of ``frame`` px on a logical screen of ``screen`` px."""
-    out = bytearray(b"GIF89a" + struct.pack("<HH", *screen) + bytes([0x80, 0, 0]) + b"\x00\x00\x00\xff\xff\xff")
-    for _ in range(frames):
-        out += b"\x21\xf9\x04\x00\x0a\x00\x00\x00"  # graphic control: 100 ms
-        out += b"\x2c" + struct.pack("<HHHH", 0, 0, *frame) + b"\x00" + b"\x02\x02\x44\x01\x00"
-    return bytes(out + b"\x3b")
-
-
 def test_a_gif_declaring_a_huge_screen_is_refused_before_decoding(small_run):
     tmp_path, svg, _ = small_run
     bomb = tmp_path / "bomb.gif"
-    bomb.write_bytes(_gif((9000, 9000)))
+    bomb.write_bytes(gif((9000, 9000)))
     assert bomb.stat().st_size < 100
     with pytest.raises(InputError, match="9000 x 9000"):
         read_video_frames(bomb)
     inner = tmp_path / "inner.gif"  # a small screen, one frame far larger than it
-    inner.write_bytes(_gif((8, 8), (9000, 9000)))
+    inner.write_bytes(gif((8, 8), (9000, 9000)))
     with pytest.raises(InputError, match="9000 x 9000"):
         read_video_frames(inner)
     for args in (["animate", str(svg), "--target", str(bomb), "--steps", "1", "--run-dir", str(tmp_path / "r")],
@@ -412,7 +340,7 @@ def test_a_gif_declaring_a_huge_screen_is_refused_before_decoding(small_run):
 def test_a_target_video_is_capped_at_the_run_frame_cap(small_run):
     tmp_path, svg, _ = small_run
     many = tmp_path / "many.gif"
-    many.write_bytes(_gif((8, 8), (8, 8), frames=300))
+    many.write_bytes(gif((8, 8), (8, 8), frames=300))
     with pytest.raises(InputError, match="300 frames"):
         video_info(many)
     result = _cli("animate", str(svg), "--target", str(many), "--steps", "1", "--run-dir", str(tmp_path / "r"))
@@ -439,12 +367,12 @@ def test_every_bomb_is_refused_within_a_small_memory_budget(tmp_path):
     """In a fresh interpreter: each bomb is read (and refused, or read as far as it declares) while the
     process's peak memory stays within :data:`MEMORY_BUDGET_MB` of what it held before."""
     bomb, liar = _npz_bombs(tmp_path)
-    gif = tmp_path / "bomb.gif"
-    gif.write_bytes(_gif((9000, 9000)))
+    screen = tmp_path / "bomb.gif"
+    screen.write_bytes(gif((9000, 9000)))
     inner = tmp_path / "inner.gif"
-    inner.write_bytes(_gif((8, 8), (9000, 9000)))
+    inner.write_bytes(gif((8, 8), (9000, 9000)))
     steps = [f"sketchmotion.animation.Animation.load({str(bomb)!r})", f"sketchmotion.animation.Animation.load({str(liar)!r})",
-             f"sketchmotion.video_io.read_video_frames({str(gif)!r})", f"sketchmotion.video_io.read_video_frames({str(inner)!r})",
+             f"sketchmotion.video_io.read_video_frames({str(screen)!r})", f"sketchmotion.video_io.read_video_frames({str(inner)!r})",
              f"sketchmotion.video_io.read_video_frames({str(DATA / 'frames_4096.mp4')!r})"]
     code = "\n".join(f"try:\n    {step}\nexcept Exception as exc:\n    print(type(exc).__name__)" for step in steps)
     peak, out = _peak_memory_mb(code)
@@ -631,126 +559,3 @@ def test_pickle_weights_are_read_only_when_the_user_opts_in(tmp_path, monkeypatc
     model, _ = load_clip(folder, device="cpu")
     name = next(iter(state))
     assert torch.equal(model.state_dict()[name], state[name])
-
-
-# ---------------------------------------------------------------------------------------------- fuzz
-FUZZ = settings(max_examples=40, derandomize=True, deadline=None, database=None,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.function_scoped_fixture])
-JSON_VALUES = st.one_of(
-    st.none(), st.booleans(), st.sampled_from([0, -1, 1, 2**31, 2**64, -(2**80), 10**30]),
-    st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8),
-    st.lists(st.integers(-3, 3), max_size=5), st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
-)
-
-
-def _leaf_paths(node, prefix=()):
-    if isinstance(node, dict):
-        for key, value in node.items():
-            yield from _leaf_paths(value, (*prefix, key))
-    elif isinstance(node, list) and node and len(node) <= 8:
-        for index, value in enumerate(node):
-            yield from _leaf_paths(value, (*prefix, index))
-    if prefix:
-        yield prefix
-
-
-def _set(data, path, value):
-    node = data
-    for key in path[:-1]:
-        node = node[key]
-    node[path[-1]] = value
-
-
-_SKETCH = synthetic_sketch()
-_HEADER = json.loads(_valid_header(_SKETCH))
-_HEADER_PATHS = sorted({path for path in _leaf_paths(_HEADER) if "points" not in path or len(path) <= 3}, key=repr)
-
-
-@FUZZ
-@given(mutations=st.lists(st.tuples(st.sampled_from(_HEADER_PATHS), JSON_VALUES), min_size=1, max_size=3),
-       frames=st.sampled_from([0, 1, 2, 129]), dtype=st.sampled_from(["<f4", "<f8", "<i4", "|u1", "<U3", "|b1", ">f4", "<c8"]))
-def test_fuzz_animation_files_load_valid_or_refused(tmp_path_factory, mutations, frames, dtype):
-    data = json.loads(json.dumps(_HEADER))
-    for path, value in mutations:
-        try:
-            _set(data, path, value)
-        except (KeyError, IndexError, TypeError):
-            continue
-    file = tmp_path_factory.mktemp("fuzz") / "a.npz"
-    np.savez(file, points=np.zeros((frames, _SKETCH.num_points, 2)).astype(dtype), header=np.array(json.dumps(data)))
-    try:
-        animation = Animation.load(file)
-    except SketchMotionError as exc:
-        assert isinstance(exc, AnimationFileError) and "\n" not in str(exc)
-        return
-    assert torch.isfinite(animation.points).all() and 1 <= animation.num_frames <= MAX_FRAMES
-    assert math.isfinite(animation.sketch.mapping.scale) and animation.sketch.mapping.scale > 0
-
-
-_VALID_NPZ: bytes | None = None
-
-
-@FUZZ
-@given(flips=st.lists(st.tuples(st.floats(0, 1, exclude_max=True), st.integers(0, 255)), min_size=1, max_size=8),
-       cut=st.one_of(st.none(), st.floats(0, 1)))
-def test_fuzz_npz_bytes(tmp_path_factory, flips, cut):
-    global _VALID_NPZ
-    folder = tmp_path_factory.mktemp("npzbytes")
-    if _VALID_NPZ is None:
-        Animation(_SKETCH, _SKETCH.points[None].repeat(3, 1, 1)).save(folder / "valid.npz")
-        _VALID_NPZ = (folder / "valid.npz").read_bytes()
-    data = bytearray(_VALID_NPZ)
-    for position, byte in flips:
-        data[int(position * len(data))] = byte
-    if cut is not None:
-        data = data[: int(cut * len(data))]
-    (folder / "m.npz").write_bytes(bytes(data))
-    try:
-        Animation.load(folder / "m.npz")
-    except SketchMotionError as exc:
-        assert isinstance(exc, AnimationFileError) and "\n" not in str(exc)
-
-
-_VALID_GIF = _gif((12, 10), (12, 10), frames=3)
-
-
-@FUZZ
-@given(flips=st.lists(st.tuples(st.integers(0, len(_VALID_GIF) - 1), st.integers(0, 255)), min_size=1, max_size=6),
-       cut=st.one_of(st.none(), st.integers(0, len(_VALID_GIF))))
-def test_fuzz_gif_bytes(tmp_path_factory, flips, cut):
-    data = bytearray(_VALID_GIF)
-    for position, byte in flips:
-        data[position] = byte
-    file = tmp_path_factory.mktemp("gif") / "m.gif"
-    file.write_bytes(bytes(data[:cut] if cut is not None else data))
-    try:
-        frames = read_video_frames(file)
-    except SketchMotionError as exc:
-        assert isinstance(exc, InputError) and "\n" not in str(exc)
-        return
-    assert frames.dtype == np.uint8 and frames.ndim == 4 and 1 <= frames.shape[0] <= MAX_FRAMES
-
-
-_CONFIG = json.loads(json.dumps(RunConfig(sketch="a.svg", prompt="p").to_dict()))
-_CONFIG_PATHS = sorted(set(_leaf_paths(_CONFIG)), key=repr)
-
-
-@FUZZ
-@given(mutations=st.lists(st.tuples(st.sampled_from(_CONFIG_PATHS), JSON_VALUES), min_size=1, max_size=4))
-def test_fuzz_config_json_loads_checked_or_refused(tmp_path_factory, mutations):
-    data = json.loads(json.dumps(_CONFIG))
-    for path, value in mutations:
-        try:
-            _set(data, path, value)
-        except (KeyError, IndexError, TypeError):
-            continue
-    file = tmp_path_factory.mktemp("config") / "config.json"
-    file.write_text(json.dumps(data))
-    try:
-        config = RunConfig.load(file)
-    except SketchMotionError as exc:
-        assert isinstance(exc, ConfigError) and "\n" not in str(exc)
-        return
-    config.check()
-    assert 2 <= config.optim.num_frames <= MAX_FRAMES and 0 <= config.optim.seed <= MAX_SEED
-    assert 0 <= config.motion.seed <= MAX_SEED and config.motion.hidden <= 2048

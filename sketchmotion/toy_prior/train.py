@@ -30,8 +30,9 @@ from typing import Callable
 import torch
 import torch.nn.functional as F
 
+from ..errors import ConfigError
 from ..io import atomic_dir
-from ..pretrained.toy import DEFAULTS_FILE
+from ..pretrained.toy import DEFAULTS_FILE, model_defaults
 from .check import classify_clips, encode_clips
 from .data import HELD_OUT, coverage_to_frames, load_shapes, make_clips
 from .vocabulary import MAX_TOKENS, MOTIONS, PROMPTS, build_tokenizer, save_tokenizer, word_level_vocab
@@ -349,6 +350,15 @@ def train_toy_prior(out: str | Path, config: TrainConfig, log: Callable[[str], N
     return save_model(out, vae, unet, text_encoder, scheduler, config, report)
 
 
+def _source_record(source: Path) -> tuple[dict, int, int]:
+    """The :data:`DEFAULTS_FILE` record of a toy-layout folder (bounded and checked:
+    :func:`~sketchmotion.pretrained.toy.model_defaults`) and its clip's ``(num_frames, size)``."""
+    record = model_defaults(source)
+    if "num_frames" not in record or "size" not in record:
+        raise ConfigError(f"{source / DEFAULTS_FILE} must give num_frames and size (a folder of train-toy-prior)")
+    return record, record["num_frames"], record["size"]
+
+
 def refine_toy_decoder(source: str | Path, out: str | Path, *, sources: list[str], steps: int = 3000, clips: int = 2000,
                        batch: int = 32, lr: float = 1e-3, seed: int = 1, log: Callable[[str], None] = _log_default) -> Path:
     """Refine the decoder of an already-trained toy-layout folder ``source`` (:func:`refine_decoder`
@@ -359,15 +369,14 @@ def refine_toy_decoder(source: str | Path, out: str | Path, *, sources: list[str
     from diffusers import AutoencoderKL
 
     source, out = Path(source), Path(out)
-    record = json.loads((source / DEFAULTS_FILE).read_text())
-    num_frames, size = int(record["num_frames"]), int(record["size"])
+    record, num_frames, size = _source_record(source)
     generator = torch.Generator().manual_seed(seed)
     folders = [Path(p) for p in sources]
     shapes, held_out = load_shapes(folders), load_shapes(folders, held_out=True)
     clip = dict(num_frames=num_frames, size=size, generator=generator)
     coverage, _ = _clips_on_one_thread(shapes, clips, **clip)
     eval_coverage, _ = _clips_on_one_thread(held_out or shapes, 64, random_fraction=0.0, **clip)
-    vae = AutoencoderKL.from_pretrained(source / "vae")
+    vae = AutoencoderKL.from_pretrained(source / "vae", use_safetensors=True)  # never a pickle
     before = reconstruction_error(vae, eval_coverage)
     log(f"{len(coverage)} clips; held-out reconstruction error {before:.4f}")
     refine_decoder(vae, coverage, steps=steps, batch=batch, lr=lr, generator=generator, log=log)
@@ -393,8 +402,7 @@ def finetune_toy_prior(source: str | Path, out: str | Path, config: FinetuneConf
     from ..pretrained import load_text_to_video
 
     source, out = Path(source), Path(out)
-    record = json.loads((source / DEFAULTS_FILE).read_text())
-    num_frames, size = int(record["num_frames"]), int(record["size"])
+    record, num_frames, size = _source_record(source)
     torch.manual_seed(config.seed)
     generator = torch.Generator().manual_seed(config.seed)
     folders = [Path(p) for p in config.sources]
