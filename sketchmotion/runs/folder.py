@@ -13,7 +13,13 @@ A run folder holds::
 This module is the only place those names are written. It sits low (it needs the animation file
 format, not the optimiser): the loop, the evaluation and the pipeline all read a run through it.
 ``config.json`` is read here as a JSON object (:func:`read_config_file`);
-:meth:`~sketchmotion.optim.RunConfig.load` builds the typed config from that object.
+:meth:`~sketchmotion.optim.RunConfig.load` builds the typed config from that object (every value
+type- and range-checked; its file paths absolute as ``animate`` writes them, or relative to the
+run folder).
+
+A run folder is untrusted input (it is what people share): every reader here takes regular files
+within the limits of :mod:`sketchmotion.limits` only, and ``checkpoint.pt`` is read weights-only
+(:func:`load_checkpoint`): nothing in a run folder can run code.
 """
 
 from __future__ import annotations
