@@ -13,7 +13,13 @@ A run folder holds::
 This module is the only place those names are written. It sits low (it needs the animation file
 format, not the optimiser): the loop, the evaluation and the pipeline all read a run through it.
 ``config.json`` is read here as a JSON object (:func:`read_config_file`);
-:meth:`~sketchmotion.optim.RunConfig.load` builds the typed config from that object.
+:meth:`~sketchmotion.optim.RunConfig.load` builds the typed config from that object (every value
+type- and range-checked; its file paths absolute as ``animate`` writes them, or relative to the
+run folder).
+
+A run folder is untrusted input (it is what people share): every reader here takes regular files
+within the limits of :mod:`sketchmotion.limits` only, and ``checkpoint.pt`` is read weights-only
+(:func:`load_checkpoint`): nothing in a run folder can run code.
 """
 
 from __future__ import annotations
@@ -24,10 +30,15 @@ from enum import Enum
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+import numpy as np
+
 from ..animation import Animation
 from .. import names
-from ..errors import AnimationFileError, ConfigError, InputError
+from ..bounded_io import check_regular_file, finite_json, read_bytes, read_json, read_npz
+from ..errors import AnimationFileError, CheckpointError, ConfigError, InputError
 from ..io import atomic_path, atomic_write_text
+from ..limits import MAX_CHECKPOINT_BYTES, MAX_CONFIG_BYTES, MAX_HISTORY_BYTES, MAX_NPZ_BYTES, MAX_RUN_LOG_BYTES
+from ..video_io import check_video_budget
 
 CONFIG_NAME = "config.json"
 CHECKPOINT_NAME = "checkpoint.pt"
@@ -76,25 +87,23 @@ class RunStatus(str, Enum):
 def read_config_file(path: str | os.PathLike) -> dict[str, Any]:
     """The JSON object of a ``config.json``; :class:`ConfigError` when it is unreadable or not an object."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ConfigError(f"cannot read run config {path}: {exc}") from None
+    data = read_json(path, "run config", MAX_CONFIG_BYTES, ConfigError)  # a regular file of at most 1 MB
     if not isinstance(data, dict):
         raise ConfigError(f"cannot read run config {path}: not a JSON object")
     return data
 
 
 def read_history_file(path: str | os.PathLike) -> list[dict[str, Any]]:
-    """The rows of a ``history.json`` (a JSON list of dicts); :class:`AnimationFileError` otherwise."""
+    """The rows of a ``history.json`` (a JSON list of dicts); :class:`AnimationFileError` otherwise.
+
+    A NaN or infinite value (``NaN``, ``Infinity``: Python's JSON reads them) is None in the rows,
+    so that what is printed of them (``inspect --json``) is strict JSON.
+    """
     path = Path(path)
-    try:
-        rows = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise AnimationFileError(f"cannot read the loss history {path} ({exc.__class__.__name__})") from None
+    rows = read_json(path, "loss history", MAX_HISTORY_BYTES, AnimationFileError)
     if not isinstance(rows, list) or not all(isinstance(row, dict) for row in rows):
         raise AnimationFileError(f"{path} is not a loss history (a JSON list of objects)")
-    return rows
+    return finite_json(rows)
 
 
 def comparable_config(config: Mapping[str, Any] | None) -> Any:
@@ -112,18 +121,101 @@ def comparable_config(config: Mapping[str, Any] | None) -> Any:
 
 
 def load_checkpoint(path: str | os.PathLike, map_location: Any = None) -> dict[str, Any]:
-    """The state dict of a ``checkpoint.pt`` (written by :func:`save_checkpoint`)."""
+    """The state dict of a ``checkpoint.pt`` (written by :func:`save_checkpoint`).
+
+    Read with ``weights_only=True``: torch's restricted unpickler builds only tensors, numbers,
+    strings and plain containers, and refuses anything else. A checkpoint is shared data (run
+    folders are copied between people and machines, a batch ``--out`` lives on shared disks), and a
+    full unpickle would run whatever code the file names. A checkpoint that needs more (an old or
+    foreign one), or that is not a state dict of :func:`save_checkpoint`'s form, is a
+    :class:`CheckpointError` (one line, CLI exit code 2), never a crash.
+    """
+    import pickle
+
     import torch
 
-    return torch.load(Path(path), map_location=map_location, weights_only=False)
+    path = Path(path)
+    check_regular_file(path, "checkpoint", MAX_CHECKPOINT_BYTES, CheckpointError)
+    try:
+        state = torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError:
+        raise CheckpointError(
+            f"{path} holds more than tensors and plain values (an old or foreign checkpoint); it is not loaded, since "
+            "unpickling it could run code: delete it to start the run from step 0"
+        ) from None
+    except Exception as exc:  # a damaged file: torch raises RuntimeError, EOFError, ValueError, ... by where it breaks
+        raise CheckpointError(f"{path} is not a readable checkpoint ({type(exc).__name__}); delete it to start the run from step 0") from None
+    return check_checkpoint_state(state, path)
+
+
+_CHECKPOINT_KEYS = ("step", "model", "opt_local", "opt_global", "generator", "torch_rng", "history")
+"""What every checkpoint holds (``refiner``, ``opt_refine`` and ``config`` may be None)."""
+
+
+def check_checkpoint_state(state: Any, path: str | os.PathLike) -> dict[str, Any]:
+    """``state`` when it has the form :func:`save_checkpoint` writes (the keys, a step >= 0, state
+    dicts, RNG states as byte tensors, a history of rows); :class:`CheckpointError` naming the first difference."""
+    import torch
+
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{path} is not a sketchmotion checkpoint (not a state dict)")
+    missing = [key for key in _CHECKPOINT_KEYS if key not in state]
+    if missing:
+        raise CheckpointError(f"{path} is not a sketchmotion checkpoint (no {missing[0]!r})")
+    step = state["step"]
+    if isinstance(step, bool) or not isinstance(step, int) or step < 0:
+        raise CheckpointError(f"{path}: step must be an integer >= 0")
+    for key in ("model", "opt_local", "opt_global"):
+        if not isinstance(state[key], dict):
+            raise CheckpointError(f"{path}: {key} must be a state dict")
+    for key in ("refiner", "opt_refine"):
+        if state.get(key) is not None and not isinstance(state[key], dict):
+            raise CheckpointError(f"{path}: {key} must be a state dict or None")
+    for key in ("generator", "torch_rng"):
+        value = state[key]
+        if not (isinstance(value, torch.Tensor) and value.dtype == torch.uint8 and value.ndim == 1):
+            raise CheckpointError(f"{path}: {key} must be a random generator's state (a byte tensor)")
+    history = state["history"]
+    if not isinstance(history, list) or not all(isinstance(row, dict) for row in history):
+        raise CheckpointError(f"{path}: history must be a list of rows")
+    return state
+
+
+def plain_state(value: Any) -> Any:
+    """``value`` with everything :func:`load_checkpoint`'s weights-only reader refuses made plain:
+    numpy arrays and scalars become tensors and numbers, enums their values, paths strings; dicts,
+    lists and tuples are rebuilt. Tensors, numbers, strings, None are kept."""
+    import torch
+
+    if isinstance(value, Enum):
+        return plain_state(value.value)
+    if value is None or isinstance(value, (torch.Tensor, bool, int, float, str, bytes)):
+        return value
+    if isinstance(value, np.ndarray):
+        return torch.from_numpy(np.ascontiguousarray(value))
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    if isinstance(value, (torch.dtype, torch.device)):
+        return str(value)
+    if isinstance(value, Mapping):
+        return {plain_state(key): plain_state(item) for key, item in value.items()}
+    if isinstance(value, tuple):
+        return tuple(plain_state(item) for item in value)
+    if isinstance(value, list):
+        return [plain_state(item) for item in value]
+    raise TypeError(f"cannot write a {type(value).__name__} into a checkpoint (only tensors, numbers, texts and containers)")
 
 
 def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any]) -> None:
-    """Write a checkpoint atomically (a Ctrl-C while saving leaves the previous one)."""
+    """Write a checkpoint atomically (a Ctrl-C while saving leaves the previous one), every value made
+    plain (:func:`plain_state`) so that :func:`load_checkpoint`'s weights-only reader takes it back."""
     import torch
 
+    plain = plain_state(dict(state))
     with atomic_path(path) as tmp:
-        torch.save(dict(state), tmp)
+        torch.save(plain, tmp)
 
 
 def snapshot(value: Any) -> Any:
@@ -307,6 +399,25 @@ class RunFolder:
         """The run's :class:`Animation` (see :meth:`require_animation`)."""
         return Animation.load(self.require_animation())
 
+    def generated_clip(self) -> np.ndarray:
+        """``generated.npz``'s clip, ``(F, H, W, 3)`` uint8 RGB, its declared shape checked before it is
+        inflated (F <= :data:`~sketchmotion.limits.MAX_FRAMES`, H x W <= :data:`~sketchmotion.limits.MAX_VIDEO_FRAME_PIXELS`,
+        all <= :data:`~sketchmotion.limits.MAX_VIDEO_PIXELS`); :class:`AnimationFileError` otherwise."""
+        path = self.generated_path
+
+        def check(name: str, shape: tuple[int, ...], dtype: np.dtype) -> bool:
+            if name != "frames":
+                return False
+            if dtype != np.uint8 or len(shape) != 4 or shape[3] != 3 or min(shape) < 1:
+                raise AnimationFileError(f"{path}: frames must be (frames, height, width, 3) uint8, it declares {shape} {dtype}")
+            check_video_budget(shape[0], shape[2], shape[1], f"{path}", AnimationFileError)
+            return True
+
+        arrays = read_npz(path, "generated clip", check, MAX_NPZ_BYTES, AnimationFileError)
+        if "frames" not in arrays:
+            raise AnimationFileError(f"{path} holds no frames")
+        return arrays["frames"]
+
     def history(self) -> list[dict[str, Any]]:
         """The loss terms per step (``[]`` when there is no ``history.json``; a malformed one raises)."""
         return read_history_file(self.history_path) if self.history_path.is_file() else []
@@ -341,11 +452,12 @@ class RunFolder:
         """The events of ``attempts.jsonl`` (``[]`` without one; unreadable lines, e.g. a torn last line, are left out)."""
         if not self.attempts_path.is_file():
             return []
+        data = read_bytes(self.attempts_path, "attempts log", MAX_RUN_LOG_BYTES, InputError)
         events = []
-        for line in self.attempts_path.read_text(encoding="utf-8", errors="replace").splitlines():
+        for line in data.decode("utf-8", errors="replace").splitlines():
             try:
                 event = json.loads(line)
-            except json.JSONDecodeError:
+            except (ValueError, RecursionError):  # a torn line, a 5000-digit number, deep nesting
                 continue
             if isinstance(event, dict):
                 events.append(event)
@@ -358,7 +470,7 @@ class RunFolder:
 
     # ---- writing
     def write_history(self, history: Sequence[Mapping[str, Any]]) -> Path:
-        return atomic_write_text(self.history_path, json.dumps(list(history)))
+        return atomic_write_text(self.history_path, json.dumps(finite_json(list(history)), allow_nan=False))  # strict JSON
 
     def append_attempt(self, event: Mapping[str, Any]) -> None:
         """Append one event to ``attempts.jsonl``: one line in one write, flushed to disk (a log, so not atomic-renamed)."""
