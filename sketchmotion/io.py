@@ -17,7 +17,7 @@ import secrets
 import shutil
 import time
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 from .errors import OutputPathError
 
@@ -138,13 +138,23 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
 
 
 @contextlib.contextmanager
-def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
+def atomic_dir(path: str | os.PathLike, replaceable: Callable[[os.DirEntry], bool] | None = None) -> Iterator[Path]:
     """Yield a temporary folder beside ``path``; on success it replaces ``path`` (an old one is removed).
 
     Stale temporary folders of the same destination are removed first, as for :func:`atomic_path`.
+    The old folder is first renamed aside under a name of this process's own, so no folder of
+    anyone else's is ever removed in its place.
+
+    Args:
+        replaceable: when given, an existing ``path`` is replaced only if every entry in it passes
+            (checked again just before the swap), and of the old folder only those entries are
+            deleted, one by one (never a whole subtree), then the emptied folder; an entry that
+            appeared meanwhile stays, with its folder, beside ``path``. ``None``: the old folder
+            is removed as a whole.
 
     Raises:
-        OutputPathError: ``path`` cannot be created there (a parent is a file, no permission).
+        OutputPathError: ``path`` cannot be created there (a parent is a file, no permission), or
+            holds an entry ``replaceable`` refuses.
     """
     path = Path(path)
     _make_parent(path)
@@ -157,14 +167,31 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
         raise OutputPathError(f"cannot write {path}: {exc.strerror or exc}") from None
     try:
         yield tmp
-        if path.exists():
-            old = path.with_name(f".{path.name}.old")
-            shutil.rmtree(old, ignore_errors=True)
-            os.replace(path, old)
+        if not os.path.lexists(path):
             os.replace(tmp, path)
+            return
+        if replaceable is not None:
+            _check_replaceable(path, replaceable)
+        old = path.parent / _temp_name(prefix, ".old")  # not ".part": stale removal never touches it
+        os.replace(path, old)
+        os.replace(tmp, path)
+        if replaceable is None:
             shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, path)
+            return
+        for entry in os.scandir(old):
+            if replaceable(entry):
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(entry.path)
+        with contextlib.suppress(OSError):  # not empty: something appeared meanwhile, and it stays
+            os.rmdir(old)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def _check_replaceable(path: Path, replaceable: Callable[[os.DirEntry], bool]) -> None:
+    if path.is_symlink() or not path.is_dir():
+        raise OutputPathError(f"{path} exists and is not a folder; it is not replaced")
+    foreign = sorted(entry.name for entry in os.scandir(path) if not replaceable(entry))
+    if foreign:
+        raise OutputPathError(f"{path} holds {foreign[0]!r}, which this tool did not write; the folder is not replaced")

@@ -5,10 +5,14 @@ JSON Lines of ``{"sketch", "prompt"}`` with an optional ``"name"`` (the run fold
 the sketch's file stem) and ``"seed"`` (default the batch's ``seed``; a line with a seed and no name
 is named ``<stem>-seed<seed>``), or a ``.json`` object ``{sketch path: prompt}``. Every line runs
 once per preset, into ``DIR/<preset>/<name>/``.
+
+A name is one folder name (:func:`check_run_name`): never a path, so no run is written outside
+``DIR/<preset>/``, and two lines share a folder only when their names are equal, which is refused.
 """
 
 from __future__ import annotations
 
+import unicodedata
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -17,7 +21,10 @@ from ..errors import ConfigError, InputError
 from ..pretrained import DEFAULT_CLIP, DEFAULT_TEXT_TO_VIDEO, DEFAULT_XCLIP
 from ..runs.folder import RunFolder, RunStatus
 
-__all__ = ["BatchRun", "BatchSettings", "plan_runs", "run_config", "run_name", "run_state"]
+__all__ = ["BatchRun", "BatchSettings", "check_run_name", "plan_runs", "run_config", "run_name", "run_state"]
+
+MAX_RUN_NAME_BYTES = 255
+"""Longest run name in UTF-8 bytes: one folder name (``NAME_MAX`` of the common file systems)."""
 
 
 @dataclass
@@ -92,6 +99,36 @@ def run_name(entry) -> str:
     return entry.sketch.stem if seed is None else f"{entry.sketch.stem}-seed{seed}"
 
 
+def check_run_name(name: str, line: int) -> str:
+    """``name`` if it is one folder name, else :class:`InputError` naming manifest line ``line``.
+
+    Refused: an empty name, ``.`` and ``..``, any ``/`` or ``\\`` (so no absolute path, no ``./h``
+    beside ``h``: one spelling per folder), control characters, more than
+    :data:`MAX_RUN_NAME_BYTES` bytes.
+    """
+    if not isinstance(name, str) or not name.strip():
+        raise InputError(f"manifest line {line}: the run name is empty; give a \"name\"")
+    problem = None
+    if name in (".", ".."):
+        problem = "is not a folder name"
+    elif "/" in name or "\\" in name:
+        problem = "must be one folder name, without '/' or '\\'"
+    elif any(unicodedata.category(char) == "Cc" for char in name):
+        problem = "holds a control character"
+    elif len(name.encode("utf-8", "surrogatepass")) > MAX_RUN_NAME_BYTES:
+        problem = f"is longer than {MAX_RUN_NAME_BYTES} bytes"
+    if problem is not None:
+        shown = name if len(name) <= 60 else name[:57] + "..."
+        raise InputError(f"manifest line {line}: run name {shown!r} {problem}; give another \"name\"")
+    return name
+
+
+def _folder_key(name: str) -> str:
+    # names that one file system may store as one folder (macOS and Windows ignore case, macOS
+    # normalises Unicode): such names are one run, whatever file system this batch runs on
+    return unicodedata.normalize("NFC", name).casefold()
+
+
 def run_config(entry, preset: str, settings: BatchSettings):
     """The :class:`~sketchmotion.optim.RunConfig` of one run (absolute sketch path)."""
     from ..optim import RunConfig
@@ -144,7 +181,9 @@ def plan_runs(entries: Sequence[Any], out_dir: Path, settings: BatchSettings) ->
 
     Raises:
         ConfigError: no preset, an unknown one, a setting out of range.
-        InputError: a line without sketch or prompt, two lines that make the same run folder.
+        InputError: a line without sketch or prompt, a name that is not one folder name
+            (:func:`check_run_name`), two lines that make the same run folder, a run folder that
+            exists and is not one of ours (:meth:`~sketchmotion.runs.RunFolder.require_run_folder`).
     """
     from ..optim import PRESETS
 
@@ -154,18 +193,19 @@ def plan_runs(entries: Sequence[Any], out_dir: Path, settings: BatchSettings) ->
     unknown = [preset for preset in presets if preset not in PRESETS]
     if unknown:
         raise ConfigError(f"unknown preset(s) {', '.join(unknown)}; choose from: {', '.join(PRESETS)}")
-    names: dict[str, int] = {}
+    names: dict[str, tuple[int, str]] = {}
     for entry in entries:
         if entry.sketch is None:
             raise InputError(f"manifest line {entry.line}: missing sketch")
         if not entry.prompt:
             raise InputError(f"manifest line {entry.line}: missing prompt")
-        name = run_name(entry)
-        if name in names:
-            raise InputError(
-                f"manifest lines {names[name]} and {entry.line} both make runs named {name!r}; give one a \"name\""
-            )
-        names[name] = entry.line
+        name = check_run_name(run_name(entry), entry.line)
+        key = _folder_key(name)
+        if key in names:
+            other_line, other = names[key]
+            same = f"named {name!r}" if other == name else f"named {other!r} and {name!r} (one folder where case is ignored)"
+            raise InputError(f"manifest lines {other_line} and {entry.line} both make runs {same}; give one another \"name\"")
+        names[key] = (entry.line, name)
     out_dir = Path(out_dir)
     total = len(presets) * len(entries)
     runs: list[BatchRun] = []
@@ -176,4 +216,6 @@ def plan_runs(entries: Sequence[Any], out_dir: Path, settings: BatchSettings) ->
             name = run_name(entry)
             runs.append(BatchRun(len(runs), total, preset, name, Path(entry.sketch), entry.prompt or "", config.optim.seed,
                                  out_dir / preset / name, out_dir, config))
+    for run in runs:  # a folder of another program's under DIR/<preset>/ is never written into
+        RunFolder(run.run_dir).require_run_folder(f" (manifest run {run.label}; give the line another \"name\" or --out)")
     return runs

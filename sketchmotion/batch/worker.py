@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from ..errors import Interrupted, SketchMotionError
+from ..errors import Interrupted, OutputPathError, SketchMotionError
 from ..io import atomic_write_text
 from ..runs.folder import RunFolder, RunStatus
 from .plan import BatchRun, BatchSettings
@@ -186,13 +186,19 @@ class RunWorker:
         mode = folder.status_for(config.to_dict(), config.optim.steps)
         error: str | None = None
         if mode is not RunStatus.SKIPPED:
-            if mode is RunStatus.ANIMATED:
-                folder.remove_results()  # another configuration's files must not be resumed or reused
-            self._state("loading", run, 0, run.steps)
-            components = self.prior(config)  # errors here are every run's: raised
-            attempt = 1 + sum(1 for event in folder.attempts() if event.get("event") == "start" and event.get("session") == session)
-            event = {"session": session, "attempt": attempt, "worker": self.name}
-            folder.append_attempt({"event": "start", **event, "mode": mode.value, "time": time.time()})
+            try:  # planned runs were checked, but the folder may have changed since (a link planted, a foreign config)
+                folder.require_run_folder()
+                if mode is RunStatus.ANIMATED:
+                    folder.remove_results()  # another configuration's files must not be resumed or reused
+                self._state("loading", run, 0, run.steps)
+                components = self.prior(config)  # errors here are every run's: raised
+                attempt = 1 + sum(1 for event in folder.attempts() if event.get("event") == "start" and event.get("session") == session)
+                event = {"session": session, "attempt": attempt, "worker": self.name}
+                folder.append_attempt({"event": "start", **event, "mode": mode.value, "time": time.time()})
+            except OutputPathError as exc:  # this run's folder cannot be written: its row fails, the batch goes on
+                self._state("idle")
+                return RunOutcome(run, _row(run, FAILED, mode, worker=self.name, seconds=time.perf_counter() - started,
+                                            steps=run.steps, attempts=0, error=one_line(exc)))
             doing = "resuming" if mode is RunStatus.RESUMED else "animating"
             first_step: list[int] = []
 

@@ -20,12 +20,14 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import stat
 from enum import Enum
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from ..animation import Animation
-from ..errors import AnimationFileError, ConfigError, InputError
+from ..errors import AnimationFileError, ConfigError, InputError, OutputPathError
 from ..io import atomic_path, atomic_write_text
 
 CONFIG_NAME = "config.json"
@@ -54,6 +56,19 @@ RUN_PICTURES = (LOSSES_PICTURE, MOTION_PICTURE, FILMSTRIP_PICTURE)
 
 _RESULTS = (ANIMATION_NAME, CHECKPOINT_NAME, HISTORY_NAME, EVAL_NAME, PREVIEW_NAME, GENERATED_NAME)
 """What a run made with one configuration leaves that another must not resume or reuse."""
+
+RUN_FILE_NAMES = frozenset({
+    CONFIG_NAME, CHECKPOINT_NAME, ANIMATION_NAME, HISTORY_NAME, EVAL_NAME, PREVIEW_NAME, ATTEMPTS_NAME,
+    GENERATED_NAME, GENERATED_VIDEO_NAME, GENERATED_PICTURE, *RUN_PICTURES,
+})
+"""Every name this module writes into a run folder."""
+
+CONFIG_SIGNATURE = ("sketch", "prompt", "optim", "losses")
+"""Keys every ``config.json`` we wrote holds (``optim`` and ``losses`` as objects): how a folder
+with a ``config.json`` is told from another program's (see :meth:`RunFolder.is_run_folder`)."""
+
+_OUR_TEMP_FILE = re.compile(r"\..+\.\d+-[0-9a-f]+\.part.*")
+"""The temporary names :func:`sketchmotion.io.atomic_path` writes before renaming (a killed run leaves them)."""
 
 _NOT_IDENTITY = (("device",), ("motion", "seed"))
 """Config fields that do not change a run's result: where it ran, and ``motion.seed`` (a run's
@@ -93,6 +108,12 @@ def read_history_file(path: str | os.PathLike) -> list[dict[str, Any]]:
     if not isinstance(rows, list) or not all(isinstance(row, dict) for row in rows):
         raise AnimationFileError(f"{path} is not a loss history (a JSON list of objects)")
     return rows
+
+
+def is_our_config(data: Any) -> bool:
+    """Whether ``data`` (a parsed ``config.json``) looks like a run config we wrote (:data:`CONFIG_SIGNATURE`)."""
+    return (isinstance(data, dict) and all(key in data for key in CONFIG_SIGNATURE)
+            and isinstance(data["optim"], dict) and isinstance(data["losses"], dict))
 
 
 def comparable_config(config: Mapping[str, Any] | None) -> Any:
@@ -192,12 +213,27 @@ class CheckpointWriter:
 def append_json_line(path: str | os.PathLike, record: Mapping[str, Any]) -> None:
     """Append ``record`` as one JSON line to ``path``: a single ``write`` of the whole line in append
     mode, flushed and fsynced, so readers never see half a line from a finished write and
-    concurrent appenders (one line each) do not interleave on a local filesystem."""
+    concurrent appenders (one line each) do not interleave on a local filesystem.
+
+    Only a regular file is appended to: a symbolic link at ``path`` is not followed (``O_NOFOLLOW``)
+    and a FIFO or device is not written (``O_NONBLOCK`` keeps the open from waiting for a reader).
+
+    Raises:
+        OutputPathError: ``path`` is a symbolic link or not a regular file.
+    """
     line = (json.dumps(dict(record), ensure_ascii=False, allow_nan=False, default=str) + "\n").encode("utf-8")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+    flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
     try:
+        fd = os.open(path, flags, 0o666)
+    except OSError as exc:
+        if os.path.islink(path):
+            raise OutputPathError(f"{path} is a symbolic link; the log is not appended through it") from None
+        raise OutputPathError(f"cannot append to {path}: {exc.strerror or exc}") from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise OutputPathError(f"{path} is not a regular file; the log is not appended to it")
         os.write(fd, line)
         os.fsync(fd)
     finally:
@@ -268,6 +304,40 @@ class RunFolder:
     def has_config(self) -> bool:
         return self.config_path.is_file()
 
+    def is_run_folder(self) -> bool:
+        """Whether a run may be written here without touching anything of another program's.
+
+        True when the folder does not exist, or holds a ``config.json`` of ours (a regular file with
+        :data:`CONFIG_SIGNATURE`; other files beside it are the user's outputs and stay), or holds
+        nothing but names a run folder has (:data:`RUN_FILE_NAMES`, our temporary files; e.g. a
+        run that failed before writing its config), which includes an empty folder.
+        """
+        try:
+            names = [entry.name for entry in os.scandir(self.path)]
+        except FileNotFoundError:
+            return True
+        except OSError:  # a file, or a folder we may not read
+            return False
+        if CONFIG_NAME in names:
+            if not stat.S_ISREG(os.lstat(self.config_path).st_mode):
+                return False  # a link, a folder or a FIFO named config.json is not ours
+            try:
+                return is_our_config(read_config_file(self.config_path))
+            except ConfigError:
+                return False
+        return all(name in RUN_FILE_NAMES or _OUR_TEMP_FILE.fullmatch(name) for name in names)
+
+    def require_run_folder(self, hint: str = "") -> None:
+        """Raise :class:`OutputPathError` unless :meth:`is_run_folder` (``hint``: what to do instead)."""
+        if self.is_run_folder():
+            return
+        if self.path.exists() and not self.path.is_dir():
+            raise OutputPathError(f"{self.path} is a file, not a run folder{hint}")
+        raise OutputPathError(
+            f"{self.path} exists and is not a run folder of sketchmotion (no {CONFIG_NAME} of ours); "
+            f"nothing is written into it{hint}"
+        )
+
     def has_checkpoint(self) -> bool:
         return self.checkpoint_path.is_file()
 
@@ -336,8 +406,12 @@ class RunFolder:
         return RunStatus.ANIMATED
 
     def attempts(self) -> list[dict[str, Any]]:
-        """The events of ``attempts.jsonl`` (``[]`` without one; unreadable lines, e.g. a torn last line, are left out)."""
-        if not self.attempts_path.is_file():
+        """The events of ``attempts.jsonl`` (``[]`` without one, or when it is not a regular file, e.g. a
+        symbolic link; unreadable lines, e.g. a torn last line, are left out)."""
+        try:
+            if not stat.S_ISREG(os.lstat(self.attempts_path).st_mode):
+                return []
+        except OSError:
             return []
         events = []
         for line in self.attempts_path.read_text(encoding="utf-8", errors="replace").splitlines():
@@ -363,6 +437,15 @@ class RunFolder:
         append_json_line(self.attempts_path, event)
 
     def remove_results(self) -> None:
-        """Delete what another configuration left (animation, checkpoint, history, cached scores, preview)."""
+        """Delete what another configuration left (animation, checkpoint, history, cached scores, preview).
+
+        Only regular files of those names are deleted; a folder or a symbolic link of such a name is
+        left as it is (not ours; a later atomic write replaces a link itself, never its target).
+        """
         for name in _RESULTS:
-            (self.path / name).unlink(missing_ok=True)
+            path = self.path / name
+            try:
+                if stat.S_ISREG(os.lstat(path).st_mode):
+                    path.unlink()
+            except FileNotFoundError:
+                continue

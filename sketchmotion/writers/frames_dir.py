@@ -6,12 +6,15 @@ the export size over the background. ``frames.json`` records the frame rate and 
 folder can be turned back into a video. The folder holds the animation's own frames (playback
 order does not apply) and is written as a whole: it appears complete or not at all. An existing
 folder is replaced only when it holds nothing but files this writer makes (and ``.DS_Store``-like
-file-browser litter).
+file-browser litter): regular files of exactly those names. A subfolder, a symbolic link or a
+FIFO, whatever its name, is not ours: the folder is then left as it is. Of the old folder only
+those files are deleted, one by one.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import re
 from pathlib import Path
 
@@ -31,8 +34,12 @@ def frame_stem(frame_idx: int, num_frames: int) -> str:
     return f"frame_{frame_idx:0{max(4, len(str(num_frames - 1)))}d}"
 
 
-def _replaceable(name: str) -> bool:
-    return name == MANIFEST or name in _FILE_BROWSER_LITTER or _OWN_FILE.fullmatch(name) is not None
+def _replaceable(entry: os.DirEntry) -> bool:
+    """Whether ``entry`` of an existing frames folder is one this writer made: a regular file (not
+    followed through a link) named like one."""
+    name = entry.name
+    ours = name == MANIFEST or name in _FILE_BROWSER_LITTER or _OWN_FILE.fullmatch(name) is not None
+    return ours and entry.is_file(follow_symlinks=False)
 
 
 def check(path: Path) -> None:
@@ -40,7 +47,7 @@ def check(path: Path) -> None:
     if path.exists() and not path.is_dir():
         raise InputError(f"{path} exists and is not a folder")
     if path.is_dir():
-        foreign = [entry.name for entry in path.iterdir() if not _replaceable(entry.name)]
+        foreign = [entry.name for entry in os.scandir(path) if not _replaceable(entry)]
         if foreign:
             raise InputError(
                 f"{path} is a folder with other files in it (e.g. {sorted(foreign)[0]}); "
@@ -56,7 +63,7 @@ def write(animation: Animation, path: Path, options: ExportOptions, frames: Fram
     rgb = frames.get()
     entries = []
     # resolved, so that "." or "frames/" name the folder itself for the rename
-    with atomic_dir(path.resolve()) as tmp:
+    with atomic_dir(path.resolve(), replaceable=_replaceable) as tmp:
         for frame_idx in range(animation.num_frames):
             stem = frame_stem(frame_idx, animation.num_frames)
             (tmp / f"{stem}.svg").write_text(frame_svg(animation, frame_idx), encoding="utf-8")
