@@ -11,7 +11,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from .choices import (
     FIT_HELP, PRESET_HELP, PRIOR_FAMILY_HELP, Device, DType, Fit, MotionKind, Optimizer, Passes, Preset, PriorFamily, Schedule,
 )
-from .common import check_finite_options, check_output_folder, check_outputs, console, err_console, fail, guarded
+from .common import check_finite_options, check_output_folder, check_outputs, err_console, fail, guarded, markup_safe, say, warn
 
 
 def _terms_text(terms: dict[str, float]) -> str:
@@ -216,7 +216,7 @@ def animate(
         if target is None:
             config, applied = apply_model_defaults(config, given=given, preset_chosen=_given(ctx, "preset"))
             if applied:
-                err_console.print(f"[cyan]{describe_applied(model, applied)}[/]", highlight=False)
+                say(describe_applied(model, applied), "cyan", stderr=True)
         run_folder = run_dir
 
     columns = [
@@ -232,8 +232,8 @@ def animate(
     room = max(0, err_console.width - (56 + 2 * len(str(config.optim.steps))))
 
     def terms_text(terms: dict[str, float]) -> str:
-        text = _terms_text(terms)
-        return text if len(text) <= room else text[: max(0, room - 1)] + "…"
+        text = _terms_text(terms)  # object ids come from the SVG: escaped, as the column reads markup
+        return markup_safe(text if len(text) <= room else text[: max(0, room - 1)] + "…")
 
     with Progress(*columns, console=err_console, transient=False) as bar:
         # an indeterminate bar while the sketch and the model load; the step bar starts when they are ready
@@ -251,13 +251,13 @@ def animate(
             run_dir=run_folder,
             resume=resume is not None,
             progress=on_step,
-            log=lambda message: err_console.print(f"[yellow]{message}[/]", highlight=False),
+            log=warn,
             export_size=export_size,
             on_ready=on_ready,
         )
-    console.print(f"run folder: [bold]{result.run_dir}[/]  ({result.result.step} steps)")
+    say(f"run folder: {result.run_dir}  ({result.result.step} steps)")
     for path in result.outputs:
-        console.print(f"wrote {path}")
+        say(f"wrote {path}")
 
 
 def register(app: typer.Typer) -> None:

@@ -92,7 +92,7 @@ def executor_options(executor: Executor, workers, ray_address, gpus_per_run, cpu
         try:
             require_ray()
         except MissingDependencyError as exc:
-            raise fail(escape(str(exc)), EXIT_INPUT) from None
+            raise fail(str(exc), EXIT_INPUT) from None
     elif workers is not None or ray_address is not None or gpus_per_run is not None:
         raise fail("--workers, --ray-address and --gpus-per-run need --executor ray")
     return ExecutorOptions(executor.value, workers, ray_address, gpus_per_run, cpus_per_run, retries)

@@ -1,5 +1,10 @@
 """Shared CLI plumbing: consoles, the error guard that maps library errors to exit codes, and the
-checks every command runs on its options and output paths before any work starts."""
+checks every command runs on its options and output paths before any work starts.
+
+Rich reads ``[...]`` as markup, so text that is not ours (paths, prompts, ids, library messages)
+is escaped wherever it meets Rich: :func:`fail` escapes its whole message, :func:`say` and
+:func:`warn` print plain text, :func:`markup_safe` escapes a piece of a styled line.
+"""
 
 from __future__ import annotations
 
@@ -23,10 +28,27 @@ F = TypeVar("F", bound=Callable)
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
+def markup_safe(text: object) -> str:
+    """``text`` with Rich markup escaped (``[/x]`` prints as ``[/x]``), for a piece of a styled line."""
+    from rich.markup import escape
+
+    return escape(str(text))
+
+
 def fail(message: str, code: int = EXIT_INPUT) -> "typer.Exit":
-    """Print one red line to stderr and return the Exit to raise."""
-    err_console.print(f"[bold red]error:[/] {message}", highlight=False, markup=True, soft_wrap=True)
+    """Print one red line to stderr (``message`` as plain text, its first line) and return the Exit to raise."""
+    err_console.print(f"[bold red]error:[/] {markup_safe(_first_line(message))}", highlight=False, markup=True, soft_wrap=True)
     return typer.Exit(code)
+
+
+def say(message: str, style: str | None = None, *, stderr: bool = False) -> None:
+    """Print ``message`` as plain text (never read as markup), in ``style`` when given."""
+    (err_console if stderr else console).print(message, style=style, markup=False, highlight=False, soft_wrap=True)
+
+
+def warn(message: str) -> None:
+    """A yellow line on stderr (a library warning, printed as plain text)."""
+    say(message, "yellow", stderr=True)
 
 
 def guarded(func: F) -> F:
@@ -41,18 +63,18 @@ def guarded(func: F) -> F:
         except typer.Exit:
             raise
         except Interrupted as exc:  # the loop saved a checkpoint: the message says how to go on
-            raise fail(_escape(str(exc)), EXIT_INTERRUPTED) from None
+            raise fail(str(exc), EXIT_INTERRUPTED) from None
         except InputError as exc:
-            raise fail(_escape(str(exc)), EXIT_INPUT) from None
+            raise fail(str(exc), EXIT_INPUT) from None
         except SketchMotionError as exc:
-            raise fail(_escape(str(exc)), EXIT_INTERNAL) from None
+            raise fail(str(exc), EXIT_INTERNAL) from None
         except KeyboardInterrupt:
             raise fail("interrupted", EXIT_INTERRUPTED) from None
         except MemoryError:
             raise fail("out of memory", EXIT_INTERNAL) from None
         except Exception as exc:  # an internal error: still one line, exit 1
             logging.getLogger("sketchmotion").debug("internal error", exc_info=True)
-            raise fail(f"internal error: {exc.__class__.__name__}: {_escape(str(exc))}", EXIT_INTERNAL) from None
+            raise fail(f"internal error: {exc.__class__.__name__}: {_first_line(str(exc))}", EXIT_INTERNAL) from None
 
     return wrapper  # type: ignore[return-value]
 
@@ -74,7 +96,7 @@ def check_output_file(path: Optional[Path], option: str = "--output") -> None:
     if path is None:
         return
     if path.is_dir():
-        raise fail(f"{option} {_escape(str(path))} is a folder; give a file name")
+        raise fail(f"{option} {path} is a folder; give a file name")
     _check_writable(path)
 
 
@@ -83,7 +105,7 @@ def check_output_folder(path: Optional[Path], option: str) -> None:
     if path is None:
         return
     if path.exists() and not path.is_dir():
-        raise fail(f"{option} {_escape(str(path))} is a file, not a folder")
+        raise fail(f"{option} {path} is a file, not a folder")
     _check_writable(path)
 
 
@@ -104,10 +126,9 @@ def _check_writable(path: Path) -> None:
     try:
         check_writable_path(path)
     except OutputPathError as exc:
-        raise fail(_escape(str(exc))) from None
+        raise fail(str(exc)) from None
 
 
-def _escape(text: str) -> str:
-    from rich.markup import escape
-
-    return escape(text.splitlines()[0] if text else "")
+def _first_line(text: str) -> str:
+    lines = text.splitlines()
+    return lines[0] if lines else ""

@@ -10,7 +10,7 @@ from rich.table import Table
 
 from .animate_cmd import _SETTINGS_OF_OPTION, _given, parse_vae_chunk
 from .choices import PRESET_HELP, DType, MotionKind, Passes, Preset
-from .common import console, err_console, fail, guarded
+from .common import console, fail, guarded, markup_safe, say
 
 _PART_ROWS = (
     ("unet", "UNet"),
@@ -64,7 +64,7 @@ def estimate(
     given = [key for option, keys in _SETTINGS_OF_OPTION.items() if option in ctx.params and _given(ctx, option) for key in keys]
     config, applied = apply_model_defaults(config, given=given, preset_chosen=_given(ctx, "preset"))
     if applied:
-        err_console.print(f"[cyan]{describe_applied(model, applied)}[/]", highlight=False)
+        say(describe_applied(model, applied), "cyan", stderr=True)
 
     result = estimate_run(config, vae_chunk=chunk, utilisation=utilisation)
     _print_tables(result)
@@ -77,7 +77,7 @@ def estimate(
         )
     if json_path is not None:
         atomic_write_text(json_path, result.to_json() + "\n")
-        console.print(f"wrote {json_path}")
+        say(f"wrote {json_path}")
 
 
 def _millions(count: int) -> str:
@@ -89,7 +89,7 @@ def _print_tables(result) -> None:
 
     mode = "one graph" if result.vae_mode == "one_graph" else f"chunks of {result.vae_chunk}"
     parts = Table(
-        title=f"{result.model}: one step, {result.passes} passes, {result.num_frames} frames, VAE {mode} "
+        title=f"{markup_safe(result.model)}: one step, {result.passes} passes, {result.num_frames} frames, VAE {mode} "
               f"({result.frame_size} px frames, {result.latent_size}² latents, {result.dtype})",
         title_justify="left",
     )

@@ -13,7 +13,7 @@ from sketchmotion.animation import Animation
 from sketchmotion.errors import ConfigError
 from sketchmotion.writers import playback_order, supported_extensions, write_outputs, writer_for
 
-from .common import check_finite_options, check_outputs, console, fail, guarded
+from .common import check_finite_options, check_outputs, console, fail, guarded, markup_safe
 
 _OUTPUT_HELP = (
     f"Output path; its extension picks the format ({', '.join(supported_extensions())}; .svg is animated, "
@@ -82,7 +82,7 @@ def export(
     table.add_column("format")
     table.add_column("size", justify="right")
     for path in written:
-        table.add_row(str(path), writer_for(path).description, _size_text(path))
+        table.add_row(markup_safe(path), writer_for(path).description, _size_text(path))
     console.print(table)
 
 

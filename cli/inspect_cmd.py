@@ -189,7 +189,7 @@ def _print_tables(summary: dict[str, Any]) -> None:
         element = row["element"] + (f" [{row['subpath']}]" if row["subpath"] else "")
         strokes.add_row(
             str(row["index"]), escape(element), str(row["segments"]), str(row["control_points"]), "yes" if row["closed"] else "",
-            f"{row['length']:.1f}", f"{row['width']:.2f}", row["color"], f"{row['opacity']:.2f}",
+            f"{row['length']:.1f}", f"{row['width']:.2f}", escape(str(row["color"])), f"{row['opacity']:.2f}",
         )
     if len(details) > MAX_STROKE_ROWS:
         strokes.caption = f"… and {len(details) - MAX_STROKE_ROWS} more strokes (use --json for all)"
