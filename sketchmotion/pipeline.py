@@ -21,7 +21,7 @@ from .animation import Animation
 from .device import resolve_device, resolve_dtype
 from .errors import ConfigError, Interrupted
 from .optim import OptimResult, RunConfig, StepInfo, fit, optimise
-from .runs.folder import ANIMATION_NAME, CHECKPOINT_NAME, CONFIG_NAME, HISTORY_NAME, RunFolder
+from .runs.folder import ANIMATION_NAME, CHECKPOINT_NAME, CONFIG_NAME, FILMSTRIP_PICTURE, HISTORY_NAME, RunFolder
 from .optim.model_defaults import vocabulary_warning
 from .svg.reader import load_sketch
 
@@ -324,11 +324,20 @@ def animate(
     folder = RunFolder(run_dir)
     if resume:
         folder.require_config()
+    else:  # never into another program's folder: its config.json would be overwritten
+        folder.require_run_folder("; choose another --run-dir")
 
     sketch = load_sketch(config.sketch, canvas_size=config.canvas_size, max_segment_length=config.max_segment_length, fit=config.fit)
     from .svg.objects import assign_objects
 
     sketch = assign_objects(sketch, config.objects or ("groups" if config.object_prompts else "none"))
+    # every raster frame this run will render (its outputs, the run's filmstrip) fits in memory: a
+    # drawing far taller than wide is refused now, not after the optimisation
+    from .runs.report import FILMSTRIP_SIZE
+    from .writers import check_raster_outputs
+
+    check_raster_outputs(sketch, list(outputs), export_size)
+    check_raster_outputs(sketch, [folder.picture_path(FILMSTRIP_PICTURE)], FILMSTRIP_SIZE)
     for warning in sketch.warnings:
         log(f"warning: {warning}")
     for prompt in dict.fromkeys([config.prompt, *config.object_prompts.values()]) if not config.target else ():

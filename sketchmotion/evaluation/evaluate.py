@@ -86,13 +86,11 @@ class EvalInput:
 
 def render_animation_frames(animation: Animation, size: int = EVAL_SIZE) -> np.ndarray:
     """All frames of ``animation`` as ``(F, size, size, 3)`` uint8: resvg over white, longer side ``size``, padded white."""
-    from ..writers.frames import render_frames
+    from ..writers.frames import raster_size, render_frames
 
-    probe = render_frames(animation, size, background="white", frame_indices=[0])
-    height = probe.shape[1]
+    height = raster_size(animation.sketch, size)[1]  # from the document's size: nothing rendered yet
     width = size if height <= size else max(1, (size * size) // height)  # a tall viewBox: fit its height
-    frames = probe if animation.num_frames == 1 and width == size else render_frames(animation, width, background="white")
-    return eval_frames(frames, size)
+    return eval_frames(render_frames(animation, width, background="white"), size)
 
 
 def render_sketch_image(sketch: Any, size: int = EVAL_SIZE) -> np.ndarray:

@@ -28,6 +28,9 @@ SMOOTH_FROM = 50
 
 DPI = 100
 
+FILMSTRIP_SIZE = 256
+"""Width in px of each frame of a run folder's ``filmstrip.png``."""
+
 _MOTION_LABELS = {
     "length_change": "relative length change",
     "swept_area": "swept area (px², f → f+1)",
@@ -192,7 +195,7 @@ def plot_motion(animation: Animation, path: str | os.PathLike, title: str | None
     return _save(motion_figure(animation, title), path)
 
 
-def write_run_pictures(run_dir: str | os.PathLike, *, size: int = 256, filmstrip_frames: int = 8) -> list[Path]:
+def write_run_pictures(run_dir: str | os.PathLike, *, size: int = FILMSTRIP_SIZE, filmstrip_frames: int = 8) -> list[Path]:
     """Write ``losses.png``, ``motion.png`` and ``filmstrip.png`` into a run folder.
 
     The folder holds ``animation.npz`` and, from ``animate``, ``history.json`` and ``config.json``.

@@ -27,6 +27,11 @@ ARC_TOLERANCE_PX = 0.02
 """Largest distance (canvas px) between an arc and its cubic pieces."""
 FILL_OUTLINE_WIDTH_PX = 1.0
 """Stroke width (canvas px) of the outline drawn for a filled shape that has no stroke."""
+MAX_FRAME_ASPECT = 32.0
+"""Largest ratio of the longer to the shorter side of a document's frame (its width x height, else
+its viewBox). Raster exports follow that frame: a viewBox 1e6 times as tall as wide would ask
+resvg for a 512 x 5e8 px pixmap (and the drawing would fill a sliver of the square canvas). At
+this limit a 512 px wide export is 16384 px tall."""
 
 
 class Notes:
@@ -131,6 +136,7 @@ def assemble_sketch(
     bounds = cubic_bounds(everything)
     widths = [raw.source_width for raw in raws if raw.source_width is not None]
     view_box, width_attr, height_attr = document.frame(bounds, max(widths, default=0.0))
+    _check_frame_aspect(view_box, document, width_attr, height_attr, name)
     if fit == "viewbox":
         vx, vy, vw, vh = view_box
         frame = (vx, vy, vx + vw, vy + vh)
@@ -187,6 +193,21 @@ def assemble_sketch(
     if not torch.isfinite(points).all():
         raise SVGError(f"{name}: its coordinates on the canvas overflow the float range (a viewBox far smaller than the drawing?)")
     return Sketch(points, segments, strokes, canvas_size, mapping, notes.messages(), source)
+
+
+def _check_frame_aspect(view_box, document: DocumentFrame, width_attr: str | None, height_attr: str | None, name: str) -> None:
+    """Refuse (:class:`SVGError`) a frame longer than :data:`MAX_FRAME_ASPECT` times its width: the
+    document written back (:func:`~.writer.document_geometry`) has the root's absolute width and
+    height where it gives them, else the viewBox's."""
+    width = document.width_px if width_attr and document.width_px else view_box[2]
+    height = document.height_px if height_attr and document.height_px else view_box[3]
+    what = "viewBox" if (width, height) == (view_box[2], view_box[3]) else "size"
+    aspect = max(width / height, height / width) if width > 0 and height > 0 else float("inf")
+    if not aspect <= MAX_FRAME_ASPECT:
+        raise SVGError(
+            f"{name}: its {what} {width:g} x {height:g} is {aspect:.3g} times as long as it is wide; at most "
+            f"{MAX_FRAME_ASPECT:g} is accepted (MAX_FRAME_ASPECT)"
+        )
 
 
 def _check_values(strokes: list[Stroke], mapping, name: str) -> None:

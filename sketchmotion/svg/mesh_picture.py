@@ -118,9 +118,11 @@ def write_mesh_picture(
         return atomic_write_text(path, svg_text)
     from PIL import Image
 
-    from .render import render_svg
+    from .render import check_raster_pixels, render_svg
 
-    pixels = render_svg(svg_text, size or max(512, 2 * sketch.canvas_size))
+    width = size or max(512, 2 * sketch.canvas_size)
+    check_raster_pixels(width, width, f"the picture {path.name}")  # before resvg, which aborts when it cannot allocate
+    pixels = render_svg(svg_text, width)
     with atomic_path(path) as tmp:
         Image.fromarray(np.ascontiguousarray(pixels)).save(tmp, format="PNG")
     return path

@@ -12,7 +12,23 @@ import io
 import numpy as np
 from PIL import Image
 
-from ..errors import WriterError
+from ..errors import ConfigError, WriterError
+
+MAX_RASTER_PIXELS = 8192 * 8192
+"""Most pixels (width x height) resvg is asked for in one render: a square drawing at the widest
+export size the options accept (``writers.options.MAX_SIZE``). resvg allocates the whole pixmap
+at once (4 bytes a pixel, ~270 MB here) and aborts the process when it cannot, so a larger frame
+(a drawing far taller than wide, an absurd size) is refused before rendering."""
+
+
+def check_raster_pixels(width: float, height: float, what: str, hint: str = "") -> None:
+    """:class:`ConfigError` naming ``what`` (and ending in ``hint``) when a ``width`` x ``height``
+    render exceeds :data:`MAX_RASTER_PIXELS`."""
+    if not width * height <= MAX_RASTER_PIXELS:  # also refuses NaN
+        raise ConfigError(
+            f"{what} would be {width:.0f} x {height:.0f} px, over the limit of {MAX_RASTER_PIXELS:,} pixels "
+            f"per render (MAX_RASTER_PIXELS){hint}"
+        )
 
 
 def render_svg(svg_text: str, size: int | None = None, background: str | None = "white") -> np.ndarray:

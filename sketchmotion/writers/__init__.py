@@ -19,12 +19,13 @@ exactly like the SVG in a browser. Every output is written to a temporary name a
 New formats are new modules registered in :mod:`sketchmotion.writers.registry`.
 """
 
-from .frames import FrameCache, frame_svg, render_frames
+from .frames import MAX_RASTER_PIXELS, FrameCache, check_raster_size, frame_svg, raster_size, render_frames
 from .options import ExportOptions, playback_order
 from .registry import (
     BUILTIN_WRITERS,
     WriterSpec,
     check_outputs,
+    check_raster_outputs,
     register_writer,
     supported_extensions,
     write_outputs,
@@ -33,12 +34,16 @@ from .registry import (
 
 __all__ = [
     "BUILTIN_WRITERS",
+    "MAX_RASTER_PIXELS",
     "ExportOptions",
     "FrameCache",
     "WriterSpec",
     "check_outputs",
+    "check_raster_outputs",
+    "check_raster_size",
     "frame_svg",
     "playback_order",
+    "raster_size",
     "register_writer",
     "render_frames",
     "supported_extensions",

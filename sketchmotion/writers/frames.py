@@ -6,13 +6,53 @@ pixels are exactly what a browser shows for the per-frame SVG.
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import numpy as np
 
 from ..animation import Animation
-from ..svg.render import render_svg
-from ..svg.writer import sketch_to_svg
+from ..errors import InputError
+from ..svg.render import MAX_RASTER_PIXELS, check_raster_pixels, render_svg
+from ..svg.writer import document_geometry, sketch_to_svg
+
+__all__ = ["MAX_RASTER_PIXELS", "FrameCache", "check_raster_size", "frame_svg", "raster_size", "render_frames"]
+
+
+def raster_size(sketch, width: int) -> tuple[int, int]:
+    """``(width, height)`` in px of a frame of ``sketch`` rendered ``width`` px wide.
+
+    The height follows the written document's aspect (its ``width``/``height``, else its
+    viewBox), as resvg computes it: the document's size rounded to whole px, then the height
+    rounded up. Computed from the mapping alone: nothing is rendered.
+    """
+    from ..svg.style import parse_length
+
+    view_box, width_text, height_text = document_geometry(sketch, "source")
+
+    def px(text: str, fallback: float) -> float:
+        try:
+            value = parse_length(text, fallback)
+        except (ValueError, InputError):  # an unreadable size (a hand-made animation file): the viewBox's
+            return fallback
+        return value if math.isfinite(value) and value > 0 else fallback
+
+    doc_width = max(1.0, math.floor(px(width_text, view_box[2]) + 0.5))
+    doc_height = max(1.0, math.floor(px(height_text, view_box[3]) + 0.5))
+    height = math.ceil(width * doc_height / doc_width) if math.isfinite(doc_width * doc_height) else math.inf
+    return int(width), height if math.isinf(height) else int(height)
+
+
+def check_raster_size(sketch, width: int, what: str = "a raster frame") -> tuple[int, int]:
+    """:func:`raster_size`, or :class:`~sketchmotion.errors.ConfigError` (naming ``what`` and the
+    drawing's frame) when it exceeds :data:`~sketchmotion.svg.render.MAX_RASTER_PIXELS`."""
+    frame_width, frame_height = raster_size(sketch, width)
+    view_box = sketch.mapping.view_box
+    check_raster_pixels(
+        frame_width, frame_height, what,
+        f": the drawing's frame is {view_box[2]:g} x {view_box[3]:g}; use a smaller size or a vector output (.svg)",
+    )
+    return frame_width, frame_height
 
 
 def frame_svg(animation: Animation, frame_idx: int, background: str | None = None) -> str:
@@ -37,8 +77,12 @@ def render_frames(
 
     Returns:
         ``(N, H, W, 3)`` uint8 RGB, ``N = len(frame_indices)``.
+
+    Raises:
+        ConfigError: a frame would exceed :data:`MAX_RASTER_PIXELS` (see :func:`check_raster_size`).
     """
     indices = range(animation.num_frames) if frame_indices is None else frame_indices
+    check_raster_size(animation.sketch, size)  # before resvg, which aborts on a pixmap it cannot allocate
     # One resvg call per frame: this runs once per export, not per optimisation step, and resvg
     # holds the GIL, so threads would not help.
     images = [render_svg(frame_svg(animation, frame_idx, background), size=size, background=background) for frame_idx in indices]

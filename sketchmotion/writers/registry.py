@@ -20,7 +20,7 @@ from typing import Callable, Sequence
 from ..animation import Animation
 from ..errors import ConfigError, InputError, WriterError
 from ..io import check_writable_path
-from .frames import FrameCache
+from .frames import FrameCache, check_raster_size
 from .options import ExportOptions, Playback
 
 WriteFunction = Callable[[Animation, Path, ExportOptions, FrameCache], Path]
@@ -44,6 +44,8 @@ class WriterSpec:
     extensions: tuple[str, ...]
     module: str
     description: str
+    raster: bool = False
+    """Whether it renders raster frames with resvg (their size is checked before anything is written)."""
 
     def load(self) -> ModuleType:
         """The writer's module (its ``write`` and optional ``check`` functions), imported on first use."""
@@ -79,10 +81,10 @@ class WriterSpec:
 
 BUILTIN_WRITERS: tuple[WriterSpec, ...] = (
     WriterSpec("svg", (".svg",), "sketchmotion.writers.animated_svg", "animated SVG (SMIL), source coordinates"),
-    WriterSpec("gif", (".gif",), "sketchmotion.writers.gif", "GIF, loops forever"),
-    WriterSpec("mp4", (".mp4",), "sketchmotion.writers.mp4", "MP4 video, H.264 yuv420p"),
-    WriterSpec("filmstrip", (".png",), "sketchmotion.writers.filmstrip", "filmstrip PNG, frames side by side"),
-    WriterSpec("frames", (FOLDER,), "sketchmotion.writers.frames_dir", "folder of per-frame SVG and PNG"),
+    WriterSpec("gif", (".gif",), "sketchmotion.writers.gif", "GIF, loops forever", raster=True),
+    WriterSpec("mp4", (".mp4",), "sketchmotion.writers.mp4", "MP4 video, H.264 yuv420p", raster=True),
+    WriterSpec("filmstrip", (".png",), "sketchmotion.writers.filmstrip", "filmstrip PNG, frames side by side", raster=True),
+    WriterSpec("frames", (FOLDER,), "sketchmotion.writers.frames_dir", "folder of per-frame SVG and PNG", raster=True),
     WriterSpec("html", (".html", ".htm"), "sketchmotion.writers.html", "self-contained HTML preview with player and run metrics"),
     WriterSpec("lottie", (".lottie.json", ".lottie"), "sketchmotion.writers.lottie", "Lottie JSON, or zipped dotLottie (.lottie)"),
 )
@@ -156,15 +158,29 @@ def write_outputs(
         the written paths, in the order given.
 
     Raises:
-        InputError: an unknown extension or a path given twice; ConfigError: a bad option;
+        InputError: an unknown extension or a path given twice; ConfigError: a bad option, or
+        raster frames over :data:`~sketchmotion.writers.frames.MAX_RASTER_PIXELS`;
         WriterError: an output could not be written.
     """
     options = ExportOptions(
         size=size, playback=playback, background=background, filmstrip_frames=filmstrip_frames, svg_interpolation=svg_interpolation  # type: ignore[arg-type]
     )
     plan = check_outputs(outputs)
+    check_raster_outputs(animation.sketch, outputs, options.size)
     frames = FrameCache(animation, options.size, options.raster_background)
     return [spec.write(animation, path, options, frames) for path, spec in plan]
+
+
+def check_raster_outputs(sketch, outputs: Sequence[str | os.PathLike], size: int) -> None:
+    """Refuse (:class:`ConfigError`) raster outputs whose frames of ``sketch``, ``size`` px wide,
+    would exceed :data:`~sketchmotion.writers.frames.MAX_RASTER_PIXELS`; renders nothing.
+
+    ``animate`` calls it once the sketch is read, before its optimisation: the run's work is not
+    lost to an export that cannot be rendered.
+    """
+    for output in outputs:
+        if writer_for(output).raster:
+            check_raster_size(sketch, size, f"the frames of {os.fspath(output)}")
 
 
 def check_outputs(outputs: Sequence[str | os.PathLike]) -> list[tuple[Path, WriterSpec]]:
