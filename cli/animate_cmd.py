@@ -245,16 +245,21 @@ def animate(
         def on_step(info) -> None:
             bar.update(task, completed=info.step, terms=terms_text(info.terms))
 
-        result = run_animate(
-            config,
-            outputs=list(output or []),
-            run_dir=run_folder,
-            resume=resume is not None,
-            progress=on_step,
-            log=warn,
-            export_size=export_size,
-            on_ready=on_ready,
-        )
+        try:
+            result = run_animate(
+                config,
+                outputs=list(output or []),
+                run_dir=run_folder,
+                resume=resume is not None,
+                progress=on_step,
+                log=warn,
+                export_size=export_size,
+                on_ready=on_ready,
+            )
+        except BaseException:
+            if bar.tasks[0].total is None:  # refused while loading: the error is the one line left
+                bar.update(task, visible=False)
+            raise
     say(f"run folder: {result.run_dir}  ({result.result.step} steps)")
     for path in result.outputs:
         say(f"wrote {path}")

@@ -30,7 +30,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 
 from ..animation import Animation
-from ..errors import InputError, MissingDependencyError, ModelNotFoundError
+from ..errors import ConfigError, InputError, MissingDependencyError, ModelNotFoundError
 from ..pretrained import DEFAULT_CLIP, DEFAULT_XCLIP, EvalModel, library_versions
 from ..runs.folder import RunFolder
 from ..video_io import VIDEO_SUFFIXES, is_video, read_video_frames
@@ -88,7 +88,12 @@ def render_animation_frames(animation: Animation, size: int = EVAL_SIZE) -> np.n
     """All frames of ``animation`` as ``(F, size, size, 3)`` uint8: resvg over white, longer side ``size``, padded white."""
     from ..writers.frames import raster_size, render_frames
 
+    from ..svg.assemble import MAX_FRAME_ASPECT
+
     height = raster_size(animation.sketch, size)[1]  # from the document's size: nothing rendered yet
+    if height > MAX_FRAME_ASPECT * size:  # a hand-made animation file: its frames would be slivers of 1 px
+        raise ConfigError(f"the drawing's frame is {height / size:.3g} times as tall as wide; at most {MAX_FRAME_ASPECT:g} "
+                          "(MAX_FRAME_ASPECT) is evaluated")
     width = size if height <= size else max(1, (size * size) // height)  # a tall viewBox: fit its height
     return eval_frames(render_frames(animation, width, background="white"), size)
 
