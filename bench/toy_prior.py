@@ -17,7 +17,10 @@ A run is *correct* when the whole-drawing motion from the first frame to the las
 (:func:`global_motion`: the motion inside the clip) has the prompted sign: dx or dy for translations, the angle for spins (+ =
 clockwise on screen), log scale for growing/shrinking. Reported: accuracy, mean |displacement|
 (px of the 256 canvas and % of it), mean signed angle, mean scale ratio, the motion metrics
-(``length_change``, ``arap_energy``, ``jitter``) and seconds per run. The model is loaded once.
+(``length_change``, ``arap_energy``, ``jitter``) and seconds per run. The model is loaded once. The
+last line is the step time: each run's median CPU seconds per step (``time.process_time``, so other
+load on the machine does not count), the median of those over every run, and the worst run against
+it (the target is every run within 2x the median).
 """
 
 from __future__ import annotations
@@ -61,15 +64,27 @@ def run_one(components, sketch: Path, motion, seed: int, settings: dict) -> dict
     given = {"optim.seed": seed, "optim.checkpoint_every": 10**6, **settings}
     config = base.with_overrides(given)
     config, _ = apply_model_defaults(config, given=given, preset_chosen="preset" in settings)
+    step_cpu: list[float] = []  # CPU seconds of every step (this process, all its threads): load-independent
+    last = [time.process_time()]
+
+    def on_step(info) -> None:
+        now = time.process_time()
+        step_cpu.append(now - last[0])
+        last[0] = now
+
+    def on_ready(steps: int) -> None:
+        last[0] = time.process_time()  # the first step starts here, after loading
+
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as folder:
-        result = animate(config, run_dir=Path(folder) / "run", components=components)
+        result = animate(config, run_dir=Path(folder) / "run", components=components, progress=on_step, on_ready=on_ready)
     seconds = time.perf_counter() - start
     animation = result.animation
     last = global_motion(animation.points, animation.points[0]).last()
     ok, along = correct(motion, last)
     metrics = motion_metrics(animation)
-    return dict(sketch=sketch.stem, prompt=motion.prompt, seed=seed, ok=ok, along=along, seconds=seconds, **last,
+    return dict(sketch=sketch.stem, prompt=motion.prompt, seed=seed, ok=ok, along=along, seconds=seconds,
+                step_s=statistics.median(step_cpu) if step_cpu else float("nan"), **last,
                 **{k: metrics[k] for k in ("length_change", "arap_energy", "jitter") if k in metrics})
 
 
@@ -86,6 +101,18 @@ def summarise(rows: list[dict]) -> dict:
         values = [r[key] for r in rows if key in r]
         summary[key] = statistics.fmean(values) if values else float("nan")
     return summary
+
+
+def step_time_row(rows: list[dict]) -> str:
+    """The worst run's median CPU seconds per step against the median over all runs (target: within 2x)."""
+    timed = [r for r in rows if math.isfinite(r.get("step_s", float("nan")))]
+    if not timed:
+        return "step time: no runs"
+    median = statistics.median(r["step_s"] for r in timed)
+    worst = max(timed, key=lambda r: r["step_s"])
+    ratio = worst["step_s"] / median if median > 0 else float("inf")
+    return (f"step time (CPU s per step, each run's median): median over {len(timed)} runs {median:.3f}, worst {worst['step_s']:.3f} "
+            f"({ratio:.2f}x the median; target <= 2x) in {worst['sketch']} \"{worst['prompt']}\" seed {worst['seed']}")
 
 
 def table_row(name: str, s: dict) -> str:
@@ -157,6 +184,9 @@ def main() -> None:
         summary = summarise(rows)
         report["settings"][name] = dict(summary=summary, rows=rows)
         print(table_row(name, summary), flush=True)
+    every_run = [row for grid in report["settings"].values() for row in grid["rows"]]
+    report["step_time"] = step_time_row(every_run)
+    print(report["step_time"], flush=True)
     if args.json:
         args.json.write_text(json.dumps(report, indent=2))
 

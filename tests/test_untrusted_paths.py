@@ -314,3 +314,44 @@ def test_animate_refuses_an_oversized_export_before_the_first_step(tiny_model, t
     message = _error(_cli("animate", _svg(tmp_path, "tall.svg", vb="0 0 10 10000000"), "p", "--model", tiny_model, "--steps", 1,
                           "--device", "cpu", "--run-dir", tmp_path / "run"))
     assert "MAX_FRAME_ASPECT" in message and not (tmp_path / "run").exists()
+
+
+# ---------------------------------------------------------------- rasterizer work for far-out strokes
+def test_rasterizer_work_stays_bounded_for_strokes_flung_far_outside_the_canvas(monkeypatch):
+    """One segment of the horse becomes a line 2e5 px long through the canvas (its pieces, capped per
+    span, are then ~200 px tall): the rows and (pixel, piece) pairs the rasterizer handles stay within
+    2x of the drawing's own (they grew 24x when every piece was padded to the tallest one)."""
+    import sketchmotion.render.rasterizer as rasterizer
+    from sketchmotion.render import rasterize, sample_polyline
+
+    sketch = load_sketch(Path(__file__).resolve().parents[1] / "examples" / "horse.svg")
+    work: dict[str, int] = {}
+    real = rasterizer._row_spans
+
+    def counted(*args):
+        spans = real(*args)
+        work["rows"] = work.get("rows", 0) + spans["count"].numel()
+        work["pairs"] = work.get("pairs", 0) + int(spans["count"].sum())
+        return spans
+
+    monkeypatch.setattr(rasterizer, "_row_spans", counted)
+
+    def cost(points: torch.Tensor) -> dict[str, int]:
+        work.clear()
+        points = points.clone().requires_grad_(True)
+        coverage = rasterize(points, sketch.segments, sketch.segment_widths, 256, segment_stroke=sketch.segment_stroke)
+        coverage.sum().backward()
+        assert torch.isfinite(points.grad).all()
+        work["pieces"] = sample_polyline(points.detach(), sketch.segments, sketch.segment_widths, 256,
+                                         segment_stroke=sketch.segment_stroke).num_pieces
+        return dict(work)
+
+    frames = sketch.points[None].repeat(4, 1, 1)
+    normal = cost(frames)
+    far = frames.clone()
+    a, b, c, d = sketch.segments[0].tolist()
+    for index, y in ((a, -1e5), (b, -3e4), (c, 3e4), (d, 1e5)):
+        far[:, index] = torch.tensor([128.0, y])
+    flung = cost(far)
+    for key in ("rows", "pairs", "pieces"):
+        assert flung[key] <= 2 * normal[key], (key, normal, flung)

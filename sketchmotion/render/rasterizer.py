@@ -18,6 +18,9 @@ How it stays cheap (the dense alternative is F x pixels x pieces):
   set is one interval of columns, computed in closed form, so only the (pixel, piece) pairs that
   carry ink are ever enumerated: culling is exact, not approximate, and the work grows with ink
   pixels (times the few pieces that overlap near each pixel), not with pixels x strokes;
+* those rows are ragged, each piece's own (its box clipped to the image): a stroke flung far
+  outside the canvas makes a few long pieces across the image, and they cost their own rows, not
+  as many rows again for every other piece (padded to the tallest, such a step cost 10x);
 * pairs are binned into one dense buffer per (frame, stroke) over that stroke's pixel box, where
   a scatter-min keeps the nearest piece of the stroke per pixel;
 * the forward runs without autograd; only pixels in the anti-aliasing band have a non-zero
@@ -179,6 +182,7 @@ def _forward(vertices, piece_radius, piece_start, piece_frame, piece_stroke, pie
     last = torch.floor(hi.index_select(0, kept)).clamp(0, size - 1).long()
     spans = _row_spans(start_xy.index_select(0, kept), end_xy.index_select(0, kept), reach.index_select(0, kept), first, last, size)
     frame_of = piece_frame.index_select(0, kept)
+    row_begin = spans["row_begin"].tolist()  # first row of every kept piece (rows are piece-major), then the total
     group = frame_of * num_strokes + piece_stroke.index_select(0, kept)  # (frame, stroke)
 
     # every (frame, stroke) gets a dense buffer over the union of its pieces' boxes
@@ -192,17 +196,19 @@ def _forward(vertices, piece_radius, piece_start, piece_frame, piece_stroke, pie
 
     # frame chunks bounded by pairs and buffer entries; pieces are sorted by frame
     frame_pieces = torch.bincount(frame_of, minlength=num_frames)
-    frame_pairs = torch.zeros(num_frames, dtype=torch.long, device=device).index_add_(0, frame_of, spans["count"].sum(dim=1))
+    piece_pairs = torch.zeros(kept.shape[0], dtype=torch.long, device=device).index_add_(0, spans["piece"], spans["count"])
+    frame_pairs = torch.zeros(num_frames, dtype=torch.long, device=device).index_add_(0, frame_of, piece_pairs)
     frame_area = box_area.view(num_frames, num_strokes).sum(dim=1)
     chunks = _frame_chunks(frame_pieces.tolist(), frame_pairs.tolist(), frame_area.tolist(), pair_budget)
 
     bands = []
     for chunk_begin, chunk_end, frame_begin, frame_end in chunks:
         groups = slice(frame_begin * num_strokes, frame_end * num_strokes)
+        rows = slice(row_begin[chunk_begin], row_begin[chunk_end])
+        chunk_spans = {key: spans[key][rows] for key in ("count", "col", "y", "geometry")}
+        chunk_spans["piece"] = spans["piece"][rows] - chunk_begin
         winner, pixel_x, pixel_y = _nearest_pieces(
-            {key: value[chunk_begin:chunk_end] for key, value in spans.items()},
-            first[chunk_begin:chunk_end], group[chunk_begin:chunk_end] - frame_begin * num_strokes,
-            box_lo[groups], box_size[groups],
+            chunk_spans, group[chunk_begin:chunk_end] - frame_begin * num_strokes, box_lo[groups], box_size[groups],
         )
         piece = kept[chunk_begin:chunk_end].index_select(0, winner)
         clear, band_idx, band = _shade(vertices, piece_start, piece, pixel_x, pixel_y, piece_radius, piece_opacity, edge)
@@ -258,26 +264,37 @@ def _row_spans(start_xy, end_xy, reach, first, last, size):
     """Per piece and pixel row, the columns whose centres lie within ``reach`` of the piece.
 
     ``start_xy, end_xy: (N, 2)`` output px; ``reach: (N,)`` px; ``first, last: (N, 2)`` long, the
-    piece's pixel box. The ink region of a piece is a stadium (convex), so each row of it is one
-    interval: the hull of the row's intervals in the two end discs and in the rectangle around
-    the segment. Returns ``(N, G)`` tensors (``G`` = tallest box, row ``r`` is pixel row
-    ``first_y + r``): ``count`` (0 for empty rows), ``col`` (first column), and ``geometry``
-    ``(N, G, 5)``: at the first pixel, the distance along the piece from its start and the signed
-    distance from its line, then the piece's unit direction (x, y) and its length.
+    piece's pixel box (within the image). The ink region of a piece is a stadium (convex), so each
+    row of it is one interval: the hull of the row's intervals in the two end discs and in the
+    rectangle around the segment.
+
+    The rows are ragged: one entry per pixel row of each piece's own box, piece-major (``R`` = the
+    sum of the box heights), so a piece crossing the whole image (a stroke flung far outside the
+    canvas) costs its own rows and not those rows again for every other piece. Returns ``(R,)``
+    tensors ``piece`` (index into the N pieces), ``y`` (pixel row), ``count`` (0 for an empty row)
+    and ``col`` (first column); ``geometry`` ``(R, 5)``: at the first pixel, the distance along the
+    piece from its start and the signed distance from its line, then the piece's unit direction
+    (x, y) and its length; and ``row_begin`` ``(N + 1,)`` long, the first row of every piece and ``R``.
     """
-    dtype = start_xy.dtype
-    tall = max(int((last[:, 1] - first[:, 1]).max()) + 1, 1)
-    rows = torch.arange(tall, device=start_xy.device)
-    ax, ay = start_xy[:, 0:1], start_xy[:, 1:2]
-    bx, by = end_xy[:, 0:1], end_xy[:, 1:2]
-    radius = reach[:, None]
-    ux, uy = bx - ax, by - ay
-    length = torch.sqrt(ux * ux + uy * uy)
-    degenerate = length < 1e-9
-    inv_length = torch.where(degenerate, torch.zeros_like(length), 1.0 / length.clamp_min(1e-9))
-    dir_x = torch.where(degenerate, torch.ones_like(length), ux * inv_length)
-    dir_y = uy * inv_length
-    row_y = first[:, 1:2] + rows  # (N, G) pixel row
+    dtype, device = start_xy.dtype, start_xy.device
+    heights = (last[:, 1] - first[:, 1] + 1).clamp_min(0)
+    row_begin = torch.zeros(heights.shape[0] + 1, dtype=torch.long, device=device)
+    torch.cumsum(heights, 0, out=row_begin[1:])
+    total_rows = int(row_begin[-1])
+    piece = torch.repeat_interleave(torch.arange(heights.shape[0], device=device), heights, output_size=total_rows)
+    row_y = first[:, 1].index_select(0, piece) + (torch.arange(total_rows, device=device) - row_begin[:-1].index_select(0, piece))
+    ux, uy = end_xy[:, 0] - start_xy[:, 0], end_xy[:, 1] - start_xy[:, 1]
+    length_of = torch.sqrt(ux * ux + uy * uy)
+    degenerate_of = length_of < 1e-9
+    inv_length_of = torch.where(degenerate_of, torch.zeros_like(length_of), 1.0 / length_of.clamp_min(1e-9))
+    dir_x_of = torch.where(degenerate_of, torch.ones_like(length_of), ux * inv_length_of)
+    dir_y_of = uy * inv_length_of
+
+    def per_row(values):
+        return values.index_select(0, piece)
+
+    ax, ay, bx, by = per_row(start_xy[:, 0]), per_row(start_xy[:, 1]), per_row(end_xy[:, 0]), per_row(end_xy[:, 1])
+    radius, length, dir_x, dir_y = per_row(reach), per_row(length_of), per_row(dir_x_of), per_row(dir_y_of)
     centre_y = row_y.to(dtype) + 0.5
     inf = torch.full_like(centre_y, float("inf"))
 
@@ -308,45 +325,42 @@ def _row_spans(start_xy, end_xy, reach, first, last, size):
     right = torch.maximum(torch.maximum(right_a, right_b), torch.where(empty_r, -inf, right_r))
     col_first = torch.ceil((left - 0.5).clamp(-1.0, float(size))).long().clamp_min(0)
     col_last = torch.floor((right - 0.5).clamp(-1.0, float(size))).long().clamp_max(size - 1)
-    count = (col_last - col_first + 1).clamp_min(0).masked_fill_(row_y > last[:, 1:2], 0)
+    count = (col_last - col_first + 1).clamp_min(0)
     offset_x = col_first.to(dtype) + 0.5 - ax
-    geometry = torch.stack(
-        [offset_x * dir_x + along0, offset_x * dir_y - across0, dir_x.expand_as(offset_x), dir_y.expand_as(offset_x), length.expand_as(offset_x)],
-        dim=-1,
-    )
-    return {"count": count, "col": col_first, "geometry": geometry}
+    geometry = torch.stack([offset_x * dir_x + along0, offset_x * dir_y - across0, dir_x, dir_y, length], dim=-1)
+    return {"piece": piece, "y": row_y, "count": count, "col": col_first, "geometry": geometry, "row_begin": row_begin}
 
 
 _LOW_32 = (1 << 32) - 1
 
 
-def _nearest_pieces(spans, first, group, box_lo, box_size):
+def _nearest_pieces(spans, group, box_lo, box_size):
     """For every (group, pixel) with ink, the nearest piece of that group.
 
-    ``spans``: :func:`_row_spans` of ``N`` pieces; ``first: (N, 2)`` long pixel box corners;
-    ``group: (N,)`` long (frame, stroke) id within the chunk; ``box_lo, box_size: (num_groups, 2)``
-    long, the pixel box of every group. Returns ``(winner, x, y)``, three ``(M,)`` long tensors,
-    one row per (group, pixel) within reach of the group's polyline: its nearest piece (index
-    into the N pieces) and the pixel's column and row.
+    ``spans``: :func:`_row_spans`' rows (``piece`` indexing ``N`` pieces, ``y``, ``count``, ``col``,
+    ``geometry``); ``group: (N,)`` long (frame, stroke) id within the chunk; ``box_lo, box_size:
+    (num_groups, 2)`` long, the pixel box of every group. Returns ``(winner, x, y)``, three ``(M,)``
+    long tensors, one row per (group, pixel) within reach of the group's polyline: its nearest piece
+    (index into the N pieces) and the pixel's column and row.
     """
-    device = first.device
-    num, tall = spans["count"].shape
-    count = spans["count"].reshape(-1)
+    device = group.device
+    count = spans["count"]
+    num_rows = count.shape[0]
     total = int(count.sum())
-    row_id = torch.repeat_interleave(torch.arange(num * tall, device=device), count, output_size=total)
+    row_id = torch.repeat_interleave(torch.arange(num_rows, device=device), count, output_size=total)
     step = torch.arange(total, device=device) - (torch.cumsum(count, 0) - count).index_select(0, row_id)
 
     # buffer slot of a span's first pixel: the group buffers are concatenated, row-major
     box_area = box_size[:, 0] * box_size[:, 1]
     box_base = torch.cumsum(box_area, 0) - box_area
-    piece_lo = box_lo.index_select(0, group)
-    width = box_size.index_select(0, group)[:, 0:1]
-    rows = torch.arange(tall, device=device)
-    slot0 = (box_base.index_select(0, group)[:, None] - piece_lo[:, 0:1]) + (first[:, 1:2] + rows - piece_lo[:, 1:2]) * width + spans["col"]
-    slot = slot0.reshape(-1).index_select(0, row_id).add_(step)
+    row_group = group.index_select(0, spans["piece"])
+    piece_lo = box_lo.index_select(0, row_group)
+    width = box_size.index_select(0, row_group)[:, 0]
+    slot0 = (box_base.index_select(0, row_group) - piece_lo[:, 0]) + (spans["y"] - piece_lo[:, 1]) * width + spans["col"]
+    slot = slot0.index_select(0, row_id).add_(step)
 
     # distance^2 to the piece for every pair: along/across move by dir_x/dir_y per column
-    geometry = spans["geometry"].reshape(num * tall, 5).index_select(0, row_id)
+    geometry = spans["geometry"].index_select(0, row_id)
     step_f = step.to(geometry.dtype)
     along = geometry[:, 0].addcmul(step_f, geometry[:, 2])
     across = geometry[:, 1].addcmul(step_f, geometry[:, 3])
@@ -363,9 +377,9 @@ def _nearest_pieces(spans, first, group, box_lo, box_size):
     best.scatter_reduce_(0, slot, key, reduce="amin")
     won = torch.nonzero(best.index_select(0, slot) == key).squeeze(1)
     won_row = row_id.index_select(0, won)
-    winner = torch.div(won_row, tall, rounding_mode="floor")
-    x = spans["col"].reshape(-1).index_select(0, won_row) + step.index_select(0, won)
-    y = first[:, 1].index_select(0, winner) + won_row - winner * tall
+    winner = spans["piece"].index_select(0, won_row)
+    x = spans["col"].index_select(0, won_row) + step.index_select(0, won)
+    y = spans["y"].index_select(0, won_row)
     return winner, x, y
 
 
