@@ -101,6 +101,16 @@ def test_batch_refuses_a_planned_folder_of_another_program(tmp_path):
     assert (foreign / "animation.npz").read_bytes() == b"theirs"
 
 
+def test_batch_refuses_a_planted_link_in_place_of_a_run_folder(tmp_path):
+    manifest = _manifest(tmp_path, ["h"])
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (tmp_path / "out" / "paper").mkdir(parents=True)
+    (tmp_path / "out" / "paper" / "h").symlink_to(elsewhere, target_is_directory=True)
+    message = _error(_cli("batch", manifest, "--out", tmp_path / "out", "--model", "toy"))
+    assert "is a symbolic link" in message and list(elsewhere.iterdir()) == []
+
+
 # ---------------------------------------------------------------- run folders
 def test_which_folders_are_run_folders(tmp_path):
     assert RunFolder(tmp_path / "new").is_run_folder()

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from ..errors import ConfigError, InputError
+from ..errors import ConfigError, InputError, OutputPathError
 from ..pretrained import DEFAULT_CLIP, DEFAULT_TEXT_TO_VIDEO, DEFAULT_XCLIP
 from ..runs.folder import RunFolder, RunStatus
 
@@ -183,7 +183,8 @@ def plan_runs(entries: Sequence[Any], out_dir: Path, settings: BatchSettings) ->
         ConfigError: no preset, an unknown one, a setting out of range.
         InputError: a line without sketch or prompt, a name that is not one folder name
             (:func:`check_run_name`), two lines that make the same run folder, a run folder that
-            exists and is not one of ours (:meth:`~sketchmotion.runs.RunFolder.require_run_folder`).
+            exists and is not one of ours (:meth:`~sketchmotion.runs.RunFolder.require_run_folder`) or
+            is a symbolic link (as is ``DIR/<preset>``).
     """
     from ..optim import PRESETS
 
@@ -217,5 +218,8 @@ def plan_runs(entries: Sequence[Any], out_dir: Path, settings: BatchSettings) ->
             runs.append(BatchRun(len(runs), total, preset, name, Path(entry.sketch), entry.prompt or "", config.optim.seed,
                                  out_dir / preset / name, out_dir, config))
     for run in runs:  # a folder of another program's under DIR/<preset>/ is never written into
+        for part in (run.run_dir.parent, run.run_dir):
+            if part.is_symlink():  # writes would land wherever the link points, outside DIR
+                raise OutputPathError(f"{part} is a symbolic link; a batch writes only inside {out_dir} (manifest run {run.label})")
         RunFolder(run.run_dir).require_run_folder(f" (manifest run {run.label}; give the line another \"name\" or --out)")
     return runs
