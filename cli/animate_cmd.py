@@ -12,7 +12,7 @@ from .choices import (
     DEVICE_HELP, DTYPE_HELP, FIT_HELP, PRESET_HELP, PRIOR_FAMILY_HELP, Device, DType, Fit, MotionKind, Optimizer, Passes, Preset,
     PriorFamily, Schedule,
 )
-from .common import check_finite_options, check_output_folder, check_outputs, console, err_console, fail, guarded
+from .common import check_finite_options, check_output_folder, check_outputs, err_console, fail, guarded, markup_safe, say, warn
 from .panels import GUIDANCE, INPUT_OUTPUT, METHOD, OBJECTS, PRIOR, REGULARISERS, RUN, SAMPLING, PanelledCommand
 
 
@@ -218,7 +218,7 @@ def animate(
         if target is None:
             config, applied = apply_model_defaults(config, given=given, preset_chosen=_given(ctx, "preset"))
             if applied:
-                err_console.print(f"[cyan]{describe_applied(model, applied)}[/]", highlight=False)
+                say(describe_applied(model, applied), "cyan", stderr=True)
         run_folder = run_dir
 
     columns = [
@@ -234,8 +234,8 @@ def animate(
     room = max(0, err_console.width - (56 + 2 * len(str(config.optim.steps))))
 
     def terms_text(terms: dict[str, float]) -> str:
-        text = _terms_text(terms)
-        return text if len(text) <= room else text[: max(0, room - 1)] + "…"
+        text = _terms_text(terms)  # object ids come from the SVG: escaped, as the column reads markup
+        return markup_safe(text if len(text) <= room else text[: max(0, room - 1)] + "…")
 
     with Progress(*columns, console=err_console, transient=False) as bar:
         # an indeterminate bar while the sketch and the model load; the step bar starts when they are ready
@@ -247,19 +247,24 @@ def animate(
         def on_step(info) -> None:
             bar.update(task, completed=info.step, terms=terms_text(info.terms))
 
-        result = run_animate(
-            config,
-            outputs=list(output or []),
-            run_dir=run_folder,
-            resume=resume is not None,
-            progress=on_step,
-            log=lambda message: err_console.print(f"[yellow]{message}[/]", highlight=False),
-            export_size=export_size,
-            on_ready=on_ready,
-        )
-    console.print(f"run folder: [bold]{result.run_dir}[/]  ({result.result.step} steps)")
+        try:
+            result = run_animate(
+                config,
+                outputs=list(output or []),
+                run_dir=run_folder,
+                resume=resume is not None,
+                progress=on_step,
+                log=warn,
+                export_size=export_size,
+                on_ready=on_ready,
+            )
+        except BaseException:
+            if bar.tasks[0].total is None:  # refused while loading: the error is the one line left
+                bar.update(task, visible=False)
+            raise
+    say(f"run folder: {result.run_dir}  ({result.result.step} steps)")
     for path in result.outputs:
-        console.print(f"wrote {path}")
+        say(f"wrote {path}")
 
 
 def register(app: typer.Typer) -> None:

@@ -12,7 +12,7 @@ from rich.table import Table
 from sketchmotion.errors import ConfigError
 from sketchmotion.names import OUTPUT_EXTENSIONS
 
-from .common import check_finite_options, check_outputs, console, fail, guarded
+from .common import check_finite_options, check_outputs, console, fail, guarded, markup_safe
 
 _OUTPUT_HELP = "Repeatable: " + " ".join(ext for ext in OUTPUT_EXTENSIONS if ext != ".htm") + " or DIR/."
 
@@ -82,7 +82,7 @@ def export(
     table.add_column("format")
     table.add_column("size", justify="right")
     for path in written:
-        table.add_row(str(path), writer_for(path).description, _size_text(path))
+        table.add_row(markup_safe(path), writer_for(path).description, _size_text(path))
     console.print(table)
 
 

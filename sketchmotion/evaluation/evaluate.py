@@ -30,7 +30,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 
 from ..animation import Animation
-from ..errors import InputError, MissingDependencyError, ModelNotFoundError
+from ..errors import ConfigError, InputError, MissingDependencyError, ModelNotFoundError
 from ..pretrained import DEFAULT_CLIP, DEFAULT_XCLIP, EvalModel, library_versions
 from ..runs.folder import RunFolder
 from ..video_io import VIDEO_SUFFIXES, is_video, read_video_frames
@@ -86,13 +86,16 @@ class EvalInput:
 
 def render_animation_frames(animation: Animation, size: int = EVAL_SIZE) -> np.ndarray:
     """All frames of ``animation`` as ``(F, size, size, 3)`` uint8: resvg over white, longer side ``size``, padded white."""
-    from ..writers.frames import render_frames
+    from ..writers.frames import raster_size, render_frames
 
-    probe = render_frames(animation, size, background="white", frame_indices=[0])
-    height = probe.shape[1]
+    from ..svg.assemble import MAX_FRAME_ASPECT
+
+    height = raster_size(animation.sketch, size)[1]  # from the document's size: nothing rendered yet
+    if height > MAX_FRAME_ASPECT * size:  # a hand-made animation file: its frames would be slivers of 1 px
+        raise ConfigError(f"the drawing's frame is {height / size:.3g} times as tall as wide; at most {MAX_FRAME_ASPECT:g} "
+                          "(MAX_FRAME_ASPECT) is evaluated")
     width = size if height <= size else max(1, (size * size) // height)  # a tall viewBox: fit its height
-    frames = probe if animation.num_frames == 1 and width == size else render_frames(animation, width, background="white")
-    return eval_frames(frames, size)
+    return eval_frames(render_frames(animation, width, background="white"), size)
 
 
 def render_sketch_image(sketch: Any, size: int = EVAL_SIZE) -> np.ndarray:
