@@ -365,3 +365,18 @@ def test_rasterizer_work_stays_bounded_for_strokes_flung_far_outside_the_canvas(
     flung = cost(far)
     for key in ("rows", "pairs", "pieces"):
         assert flung[key] <= 2 * normal[key], (key, normal, flung)
+
+
+def test_the_cli_makes_openmp_threads_sleep_while_they_wait():
+    """Spinning OpenMP waits made toy steps 15x slower on a busy 2-core machine (10 s instead of 0.64 s):
+    the CLI package sets OMP_WAIT_POLICY=PASSIVE before torch loads, unless the user set it."""
+    import subprocess
+    import sys
+
+    code = "import os, sketchmotion_cli; print(os.environ['OMP_WAIT_POLICY'])"
+    env = {key: value for key, value in os.environ.items() if key != "OMP_WAIT_POLICY"}
+    root = Path(__file__).resolve().parents[1]
+    ours = subprocess.run([sys.executable, "-c", code], env=env, cwd=root, capture_output=True, text=True, check=True)
+    theirs = subprocess.run([sys.executable, "-c", code], env={**env, "OMP_WAIT_POLICY": "ACTIVE"}, cwd=root,
+                            capture_output=True, text=True, check=True)
+    assert (ours.stdout.strip(), theirs.stdout.strip()) == ("PASSIVE", "ACTIVE")
