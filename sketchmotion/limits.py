@@ -114,3 +114,17 @@ e.g. 24 frames of 1920 x 1080 or 128 of 724 x 724."""
 MAX_VIDEO_FRAMES = MAX_FRAMES
 """Frames decoded from one file: a ``--target`` video sets a run's frame count, so the run's cap
 applies to it."""
+
+# ------------------------------------------------------------------------------ what the tool writes and names
+MAX_RASTER_PIXELS = 8192 * 8192
+"""Most pixels (width x height) resvg is asked for in one render: a square drawing at the widest
+export size the options accept (``writers.options.MAX_SIZE``). resvg allocates the whole pixmap
+at once (4 bytes a pixel, ~270 MB here) and aborts the process when it cannot, so a larger frame
+(a drawing far taller than wide, an absurd size) is refused before rendering."""
+MAX_FRAME_ASPECT = 32.0
+"""Largest ratio of the longer to the shorter side of a document's frame (its width x height, else
+its viewBox). Raster exports follow that frame: a viewBox 1e6 times as tall as wide would ask
+resvg for a 512 x 5e8 px pixmap (and the drawing would fill a sliver of the square canvas). At
+this limit a 512 px wide export is 16384 px tall."""
+MAX_RUN_NAME_BYTES = 255
+"""Longest run name in UTF-8 bytes: one folder name (``NAME_MAX`` of the common file systems)."""

@@ -23,8 +23,7 @@ from ..runs.folder import RunFolder, RunStatus
 
 __all__ = ["BatchRun", "BatchSettings", "check_run_name", "plan_runs", "run_config", "run_name", "run_state"]
 
-MAX_RUN_NAME_BYTES = 255
-"""Longest run name in UTF-8 bytes: one folder name (``NAME_MAX`` of the common file systems)."""
+from ..limits import MAX_RUN_NAME_BYTES  # noqa: F401  (the budget lives with the others)
 
 
 @dataclass

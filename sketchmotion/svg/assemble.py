@@ -27,11 +27,7 @@ ARC_TOLERANCE_PX = 0.02
 """Largest distance (canvas px) between an arc and its cubic pieces."""
 FILL_OUTLINE_WIDTH_PX = 1.0
 """Stroke width (canvas px) of the outline drawn for a filled shape that has no stroke."""
-MAX_FRAME_ASPECT = 32.0
-"""Largest ratio of the longer to the shorter side of a document's frame (its width x height, else
-its viewBox). Raster exports follow that frame: a viewBox 1e6 times as tall as wide would ask
-resvg for a 512 x 5e8 px pixmap (and the drawing would fill a sliver of the square canvas). At
-this limit a 512 px wide export is 16384 px tall."""
+from ..limits import MAX_FRAME_ASPECT  # noqa: F401  (the budget lives with the others)
 
 
 class Notes:

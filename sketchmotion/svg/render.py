@@ -14,11 +14,7 @@ from PIL import Image
 
 from ..errors import ConfigError, WriterError
 
-MAX_RASTER_PIXELS = 8192 * 8192
-"""Most pixels (width x height) resvg is asked for in one render: a square drawing at the widest
-export size the options accept (``writers.options.MAX_SIZE``). resvg allocates the whole pixmap
-at once (4 bytes a pixel, ~270 MB here) and aborts the process when it cannot, so a larger frame
-(a drawing far taller than wide, an absurd size) is refused before rendering."""
+from ..limits import MAX_RASTER_PIXELS  # noqa: F401  (the budget lives with the others)
 
 
 def check_raster_pixels(width: float, height: float, what: str, hint: str = "") -> None:
