@@ -8,8 +8,11 @@ from typing import Annotated, List, Optional
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+from sketchmotion.writers.options import MAX_FPS
+
 from .choices import (
-    FIT_HELP, PRESET_HELP, PRIOR_FAMILY_HELP, Device, DType, Fit, MotionKind, Optimizer, Passes, Preset, PriorFamily, Schedule,
+    FIT_HELP, INTERPOLATE_HELP, PRESET_HELP, PRIOR_FAMILY_HELP, Device, DType, Fit, Interpolation, MotionKind, Optimizer, Passes,
+    Preset, PriorFamily, Schedule,
 )
 from .common import check_finite_options, check_output_folder, check_outputs, console, err_console, fail, guarded
 
@@ -22,7 +25,7 @@ def _terms_text(terms: dict[str, float]) -> str:
 
 
 _SETTINGS_OF_OPTION = {
-    "steps": ("optim.steps",), "frames": ("optim.num_frames",), "size": ("optim.render_size",), "fps": ("fps",),
+    "steps": ("optim.steps",), "frames": ("optim.num_frames",), "size": ("optim.render_size",),
     "seed": ("optim.seed",), "motion": ("motion_kind",), "schedule": ("optim.regularizer_schedule",),
     "passes": ("optim.passes",), "lambda_length": ("losses.lambda_length",), "lambda_area": ("losses.lambda_area",),
     "lambda_arap": ("losses.lambda_arap",), "guidance_scale": ("optim.guidance_scale_local", "guidance.guidance_scale"),
@@ -92,7 +95,9 @@ def animate(
     steps: Annotated[Optional[int], typer.Option(help="Optimisation steps (preset default: 1000; fast: 200).", min=0)] = None,
     frames: Annotated[Optional[int], typer.Option(help="Number of frames (default 24; with --target, the target's).", min=2, max=128, show_default=False)] = None,
     size: Annotated[int, typer.Option(help="Render size in px of the frames given to the guidance.", min=8, max=2048)] = 256,
-    fps: Annotated[float, typer.Option(help="Playback frames per second of the outputs.", min=0.1)] = 8.0,
+    fps: Annotated[Optional[float], typer.Option(help="Frame rate of the outputs: the run's frames (8 per second) are keyframes and the control points are resampled in time to this rate, keeping the clip's duration (default: the run's own frames).", min=0.1, show_default=False)] = None,
+    interpolate: Annotated[Interpolation, typer.Option(help=INTERPOLATE_HELP)] = Interpolation.cubic,
+    loop: Annotated[bool, typer.Option("--loop", help="Make the motion loop: frame F would be frame 0 again, built into the motion network (periodic in time) and the LA terms (the last-to-first step counts), so a looping GIF does not jump. Kept by --resume.")] = False,
     model: Annotated[str, typer.Option(help="Text-to-video model: hub id or local folder; 'toy' = the small prior shipped in the package (knows 8 whole-drawing motions; runs on a CPU in under a minute).")] = "ali-vilab/text-to-video-ms-1.7b",
     revision: Annotated[Optional[str], typer.Option(help="Hub revision (branch, tag or commit) of --model.")] = None,
     prior_family: Annotated[Optional[PriorFamily], typer.Option(help=PRIOR_FAMILY_HELP, show_default=False)] = None,
@@ -142,13 +147,17 @@ def animate(
         guidance_scale_global=guidance_scale_global, lr_local=lr_local, lr_global=lr_global, strength=strength,
         max_segment_length=max_segment_length,
     )
+    if fps is not None and fps > MAX_FPS:
+        raise fail(f"--fps must be at most {MAX_FPS:g}, got {fps:g}")
     check_outputs(output)
     check_output_folder(run_dir, "--run-dir")
     from sketchmotion.optim import RunConfig
-    from sketchmotion.pipeline import animate as run_animate, load_run_config
+    from sketchmotion.pipeline import animate as run_animate, check_loop, load_run_config
 
     if resume is not None:
         config = load_run_config(resume).with_overrides({"optim.steps": steps})
+        if _given(ctx, "loop") and loop != config.loop:
+            raise fail(f"--loop cannot be added to the run in {resume}: it was not looped (a looped network cannot continue it)")
         run_folder = resume
     else:
         if sketch is None:
@@ -193,7 +202,7 @@ def animate(
             "target": str(target) if target else None, "model": model, "revision": revision, "offline": offline,
             "prior_family": prior_family.value if prior_family is not None else None,
             "device": device.value, "dtype": dtype.value, "canvas_size": canvas, "fit": fit.value,
-            "max_segment_length": max_segment_length, "fps": fps, "motion_kind": motion.value, "preset": preset.value,
+            "max_segment_length": max_segment_length, "loop": loop, "motion_kind": motion.value, "preset": preset.value,
             "objects": objects, "object_prompts": prompts_by_object or None, "method": method,
             "generation.strength": strength, "generation.steps": sample_steps, "generation.sampler": sampler,
             "generation.anchor_first": anchor_first,
@@ -217,6 +226,7 @@ def animate(
             config, applied = apply_model_defaults(config, given=given, preset_chosen=_given(ctx, "preset"))
             if applied:
                 err_console.print(f"[cyan]{describe_applied(model, applied)}[/]", highlight=False)
+        check_loop(config)  # --loop with too few frames or the track fitter fails now, not after loading
         run_folder = run_dir
 
     columns = [
@@ -254,6 +264,8 @@ def animate(
             log=lambda message: err_console.print(f"[yellow]{message}[/]", highlight=False),
             export_size=export_size,
             on_ready=on_ready,
+            export_fps=fps,
+            interpolate=interpolate.value,
         )
     console.print(f"run folder: [bold]{result.run_dir}[/]  ({result.result.step} steps)")
     for path in result.outputs:

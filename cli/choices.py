@@ -11,6 +11,7 @@ from __future__ import annotations
 from enum import Enum
 from typing import Iterable
 
+from sketchmotion.geometry.timing import INTERPOLATIONS
 from sketchmotion.motion import MOTION_KINDS
 from sketchmotion.optim import OPTIMIZERS, PASSES, PRESETS, REGULARIZER_SCHEDULES
 from sketchmotion.pretrained.families import FAMILIES
@@ -28,6 +29,11 @@ Passes = _choices("Passes", PASSES)
 Optimizer = _choices("Optimizer", OPTIMIZERS)
 Fit = _choices("Fit", FITS)
 PriorFamily = _choices("PriorFamily", FAMILIES)
+Interpolation = _choices("Interpolation", INTERPOLATIONS)
+INTERPOLATE_HELP = (
+    "How the control points move between the run's frames when --fps resamples them: cubic (a C1 curve through "
+    "every frame, Catmull-Rom) or linear; periodic for a --loop run."
+)
 PRIOR_FAMILY_HELP = (
     "Family of the text-to-video model: modelscope (UNet3D: ModelScope, ZeroScope), animatediff (SD-1.5 + motion "
     "adapter) or wan (Wan 2.1, flow matching); default: read from the folder's model_index.json or the known hub id."

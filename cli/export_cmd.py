@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -12,7 +11,9 @@ from rich.table import Table
 from sketchmotion.animation import Animation
 from sketchmotion.errors import ConfigError
 from sketchmotion.writers import playback_order, supported_extensions, write_outputs, writer_for
+from sketchmotion.writers.options import MAX_FPS, output_frame_count
 
+from .choices import INTERPOLATE_HELP, Interpolation
 from .common import check_finite_options, check_outputs, console, fail, guarded
 
 _OUTPUT_HELP = (
@@ -50,7 +51,8 @@ def export(
     animation_path: Annotated[Path, typer.Argument(metavar="ANIMATION", help="Animation file (.npz) saved by `sketchmotion animate`, or its run folder.")],
     outputs: Annotated[Optional[list[str]], typer.Option("--output", "-o", metavar="PATH", help=_OUTPUT_HELP, show_default=False)] = None,
     size: Annotated[int, typer.Option("--size", metavar="PX", help="Width in px of raster outputs (height follows the drawing's aspect).")] = 512,
-    fps: Annotated[Optional[float], typer.Option("--fps", metavar="FPS", help="Play at this frame rate instead of the one saved in the animation.", show_default=False)] = None,
+    fps: Annotated[Optional[float], typer.Option("--fps", metavar="FPS", help="Frame rate of the outputs: the animation's frames are keyframes and the control points are resampled in time to this rate, keeping the clip's duration (default: the animation's own frames and rate).", show_default=False)] = None,
+    interpolate: Annotated[Interpolation, typer.Option("--interpolate", help=INTERPOLATE_HELP)] = Interpolation.cubic,
     pingpong: Annotated[bool, typer.Option("--pingpong", help="Play forward then backward (2F-2 frames per cycle) instead of looping.")] = False,
     filmstrip_frames: Annotated[int, typer.Option("--filmstrip-frames", metavar="N", help="Frames in a .png filmstrip (evenly spaced, at most all).")] = 8,
     background: Annotated[str, typer.Option("--background", metavar="COLOUR", help="Colour raster frames are drawn on (SVG outputs stay transparent).")] = "white",
@@ -61,11 +63,12 @@ def export(
         raise fail(f"no output given: add -o with one of {', '.join(supported_extensions())} or a folder/ for frames")
     check_finite_options(fps=fps)
     check_outputs(outputs)
-    animation = Animation.load(_animation_file(animation_path))
-    if fps is not None:
-        if not (fps > 0 and math.isfinite(fps)):
-            raise ConfigError(f"--fps must be a positive number, got {fps:g}")
-        animation = Animation(animation.sketch, animation.points, fps, animation.metadata)
+    if fps is not None and not (0 < fps <= MAX_FPS):
+        raise ConfigError(f"--fps must be a number > 0 and at most {MAX_FPS:g}, got {fps:g}")
+    keyframes = animation = Animation.load(_animation_file(animation_path))
+    if fps is not None:  # resampled once, here: every writer gets the same frames
+        output_frame_count(animation.num_frames, animation.fps, fps)
+        animation = animation.resampled(fps, interpolate.value)
     playback = "pingpong" if pingpong else "loop"
     written = write_outputs(
         animation,
@@ -77,7 +80,9 @@ def export(
         svg_interpolation="linear" if smooth_svg else "discrete",
     )
     cycle = len(playback_order(animation.num_frames, playback))
-    table = Table(title=f"{animation.num_frames} frames at {animation.fps:g} fps, {playback} ({cycle / animation.fps:.2f} s per cycle)")
+    source = f" from {keyframes.num_frames} keyframes at {keyframes.fps:g} fps ({interpolate.value})" if animation is not keyframes else ""
+    looped = ", periodic motion" if animation.loop else ""
+    table = Table(title=f"{animation.num_frames} frames at {animation.fps:g} fps{source}{looped}, {playback} ({cycle / animation.fps:.2f} s per cycle)")
     table.add_column("output", overflow="fold")
     table.add_column("format")
     table.add_column("size", justify="right")

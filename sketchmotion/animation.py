@@ -55,6 +55,29 @@ class Animation:
         """Seconds for one pass through the frames."""
         return self.num_frames / self.fps
 
+    @property
+    def loop(self) -> bool:
+        """Whether the motion loops (a ``--loop`` run: ``metadata["loop"]``): frame ``F`` would be frame 0."""
+        return self.metadata.get("loop") is True
+
+    def resampled(self, fps: float, interpolate: str = "cubic") -> "Animation":
+        """The same clip at ``fps``: this animation's frames are keyframes, the control points are
+        resampled in time between them (:func:`~sketchmotion.geometry.timing.resample_keyframes`,
+        ``interpolate`` ``"cubic"`` or ``"linear"``, periodic when :attr:`loop`).
+
+        Keeps the duration (``F · fps / self.fps`` frames, rounded) and frame 0 (the keyframe itself);
+        returns ``self`` when ``fps`` is this animation's rate. The metadata gains ``"keyframes"``:
+        ``{"frames", "fps", "interpolate"}`` of the source.
+        """
+        from .geometry.timing import resample_keyframes, resample_times
+
+        if fps == self.fps:
+            return self
+        times = resample_times(self.num_frames, self.fps, fps)
+        points = resample_keyframes(self.points.double(), times, interpolate, periodic=self.loop).float()
+        metadata = {**self.metadata, "keyframes": {"frames": self.num_frames, "fps": self.fps, "interpolate": interpolate}}
+        return Animation(self.sketch, points, fps, metadata)
+
     def frame_sketch(self, frame_idx: int) -> Sketch:
         """The sketch posed as frame ``frame_idx``."""
         return self.sketch.with_points(self.points[frame_idx])

@@ -296,8 +296,14 @@ def animate(
     export_size: int = 512,
     on_ready: Callable[[int], None] | None = None,
     components=None,
+    export_fps: float | None = None,
+    interpolate: str = "cubic",
 ) -> AnimateResult:
     """Run (or resume) one animation and write its run folder and ``outputs``.
+
+    The run's frames (``animation.npz``) are at ``config.fps``; ``export_fps`` resamples the
+    outputs to that rate (the run's frames are their keyframes, ``interpolate`` between them; see
+    :func:`~sketchmotion.writers.write_outputs`), None writes the run's frames as they are.
 
     The sketch, the motion network and the guidance (the text-to-video model) are loaded first;
     only then is the run folder created, so a failed load leaves nothing behind. ``on_ready(steps)``
@@ -314,6 +320,12 @@ def animate(
 
     if not (isinstance(config.fps, (int, float)) and math.isfinite(config.fps) and config.fps > 0):
         raise ConfigError(f"fps must be a finite number > 0, got {config.fps!r}")  # before anything is loaded
+    check_loop(config)
+    from .writers.options import ExportOptions, output_frame_count
+
+    ExportOptions(fps=export_fps, interpolate=interpolate)  # a bad --fps or --interpolate fails now, not after the run
+    if export_fps is not None:
+        output_frame_count(config.optim.num_frames, config.fps, export_fps)
     if config.prior_family is not None:
         from .pretrained.families import check_family
 
@@ -340,7 +352,7 @@ def animate(
     device = resolve_device(config.device)
     torch.manual_seed(config.optim.seed)
     network = dataclasses.replace(config.motion, seed=config.optim.seed)  # the run's one seed initialises the network
-    model = build_motion_model(config.motion_kind, sketch, config.optim.num_frames, network).to(device)
+    model = build_motion_model(config.motion_kind, sketch, config.optim.num_frames, network, periodic=config.loop).to(device)
     generated = None
     if config.method == "video":  # generate, then fit: the clip is the target
         from .guidance.sds import resize_frames
@@ -359,7 +371,7 @@ def animate(
     regularizers = []
     losses = config.losses
     if losses.lambda_length > 0 or losses.lambda_area > 0:
-        regularizers.append(LengthAreaLoss(sketch, losses).to(device))
+        regularizers.append(LengthAreaLoss(sketch, losses, periodic=config.loop).to(device))
     if losses.lambda_arap > 0:
         regularizers.append(ARAPLoss(sketch, losses).to(device))
 
@@ -390,6 +402,7 @@ def animate(
             "preset": config.preset,
             "motion": config.motion_kind,
             "steps": result.step,
+            "loop": config.loop,
             "seconds": round(time.perf_counter() - started, 3),
             "config": config.to_dict(),
         }
@@ -409,8 +422,23 @@ def animate(
         from .runs.report import write_run_pictures
 
         write_run_pictures(run_dir)
-        written = write_outputs(animation, list(outputs), size=export_size) if outputs else []
+        written = write_outputs(animation, list(outputs), size=export_size, fps=export_fps, interpolate=interpolate) if outputs else []
     return AnimateResult(animation, run_dir, written, result)
+
+
+def check_loop(config: RunConfig) -> None:
+    """Refuse a looping run the motion cannot loop: fewer than 3 frames, or the track fitter (which
+    places the points frame by frame without the motion network)."""
+    from .motion.base import LOOP_MIN_FRAMES
+
+    if not isinstance(config.loop, bool):
+        raise ConfigError(f"loop must be true or false, got {config.loop!r}")
+    if not config.loop:
+        return
+    if config.optim.num_frames < LOOP_MIN_FRAMES:
+        raise ConfigError(f"a looping motion needs at least {LOOP_MIN_FRAMES} frames, got {config.optim.num_frames}")
+    if config.optim.fitter == "track":
+        raise ConfigError("--loop shapes the motion network's output; the track fitter does not use it: use --fitter joint")
 
 
 def load_run_config(run_dir: str | Path) -> RunConfig:

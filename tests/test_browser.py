@@ -1,7 +1,8 @@
 """The web outputs in a real browser: headless Chromium (the system's, through Playwright's Python package).
 
 - The animated SVG really plays: with the document timeline paused at two times, Chromium shows
-  the frames the export renderer (resvg) draws for those times, and the two differ.
+  the frames the export renderer (resvg) draws for those times, and the two differ; resampled to
+  another frame rate (``--fps``), it shows the resampled poses between keyframes.
 - The HTML preview: the frame slider shows the frame it is moved to, the Play button plays, and
   the page makes no request beyond its own file.
 
@@ -99,6 +100,25 @@ def test_smil_svg_loops_with_the_cycle_duration(tmp_path, anim, page):
     cycle = SAMPLE_FRAMES / SAMPLE_FPS
     _pause_at(page, 2 * cycle + 2.5 / SAMPLE_FPS)  # third pass, frame 2
     assert ink_iou(screenshot_rgb(page.locator("svg")), reference[2]) >= MIN_IOU
+
+
+def test_smil_svg_plays_the_resampled_curve(tmp_path, page):
+    """``--fps 30`` on a looped 6-frame, 12-fps animation: 15 poses of the periodic cubic through
+    the keyframes; paused in the middle of an output frame that is no keyframe, Chromium shows that
+    resampled pose (what the GIF shows), not a keyframe."""
+    looped = sample_animation(metadata={"loop": True})
+    (path,) = write_outputs(looped, [tmp_path / "resampled.svg"], fps=30.0)
+    resampled = looped.resampled(30.0)
+    assert resampled.num_frames == 15
+    page.goto(file_url(path))
+    reference = render_frames(resampled, 200)
+    for frame_idx in (3, 14):  # 3: between keyframes 1 and 2; 14: the closing piece, keyframe 5 -> 0
+        _pause_at(page, (frame_idx + 0.5) / 30.0)
+        shot = screenshot_rgb(page.locator("svg"))
+        assert ink_iou(shot, reference[frame_idx]) >= MIN_IOU, frame_idx
+        best = max(range(resampled.num_frames), key=lambda other: ink_iou(shot, reference[other]))
+        assert best == frame_idx
+    assert _only_local(page.requests)
 
 
 def test_html_preview_slider_moves_the_frame(tmp_path, anim, page):

@@ -69,14 +69,16 @@ def test_export_accepts_a_run_folder(tmp_path, animation_file):
     assert result.exit_code == 2 and "animation.npz" in _one_error_line(result)
 
 
-def test_export_fps_override_and_pingpong(tmp_path, animation_file):
+def test_export_fps_resamples_and_pingpong(tmp_path, animation_file):
+    """--fps 20 keeps the clip's 0.5 s (4 frames at 8 fps): 10 frames, played forward then back."""
     result = _run(str(animation_file), "-o", str(tmp_path / "a.gif"), "-o", str(tmp_path / "a.svg"), "--fps", "20", "--pingpong", "--size", "32")
     assert result.exit_code == 0, result.output
+    resampled = 10
     durations = _gif_durations(tmp_path / "a.gif")
-    assert len(durations) == 2 * NUM_FRAMES - 2 and set(durations) == {50}
-    assert len(_smil_values(tmp_path / "a.svg")) == 2 * NUM_FRAMES - 2
+    assert len(durations) == 2 * resampled - 2 and set(durations) == {50}
+    assert len(_smil_values(tmp_path / "a.svg")) == 2 * resampled - 2
     root = ET.parse(tmp_path / "a.svg").getroot()
-    assert float(root.find(f"{SVG_NS}path/{SVG_NS}animate").get("dur").rstrip("s")) == pytest.approx((2 * NUM_FRAMES - 2) / 20)
+    assert float(root.find(f"{SVG_NS}path/{SVG_NS}animate").get("dur").rstrip("s")) == pytest.approx((2 * resampled - 2) / 20)
 
 
 def test_export_smooth_svg_and_background(tmp_path, animation_file):
@@ -121,5 +123,5 @@ def test_export_is_listed_in_help():
     assert result.exit_code == 0 and "export" in result.stdout
     result = CliRunner().invoke(app, ["export", "--help"])
     assert result.exit_code == 0
-    for option in ("--output", "--size", "--fps", "--pingpong", "--filmstrip-frames"):
+    for option in ("--output", "--size", "--fps", "--interpolate", "--pingpong", "--filmstrip-frames"):
         assert option in result.stdout

@@ -61,6 +61,7 @@ def swept_area(
     pieces: int = 2,
     time_order: int = 8,
     split: bool = False,
+    periodic: bool = False,
 ) -> torch.Tensor:
     """Area swept by every stroke between consecutive frames, ``A_i = ∫∫ |∂f/∂u × ∂f/∂t| du dt``.
 
@@ -76,20 +77,29 @@ def swept_area(
         time_order: Gauss–Legendre points in time (``affine`` only).
         split: (``linear`` only) break the rule where a curve point stands still, making rotations
             about any point of a segment exact (~3× the cost); see ``LossConfig.area_split``.
+        periodic: a looping motion: the closing step from frame ``F − 1`` back to frame 0 is swept too.
 
     Returns:
-        ``(F − 1, K)`` px² (a surface area: regions crossed twice count twice). Differentiable
-        w.r.t. ``points`` (and ``affine``).
+        ``(F − 1, K)`` px² (``(F, K)`` when periodic, the closing step last; a surface area:
+        regions crossed twice count twice). Differentiable w.r.t. ``points`` (and ``affine``).
     """
     _check_points(points, sketch)
     if points.ndim < 3:
         raise InputError(f"swept_area needs a frames axis: points (F, P, 2), got {tuple(points.shape)}")
     if interpolation not in ("linear", "affine"):
         raise InputError(f"interpolation must be 'linear' or 'affine', got {interpolation!r}")
+    if periodic:
+        points, affine = close_loop(points), close_loop(affine) if affine is not None else None
     return _swept_area(
         points, sketch.segments, sketch.segment_stroke, sketch.num_strokes, sketch.points,
         affine if interpolation == "affine" else None, order, pieces, time_order, split,
     )
+
+
+def close_loop(frames: torch.Tensor) -> torch.Tensor:
+    """``(..., F, P, 2)`` (or affines ``(..., F, 2, 3)``) with frame 0 appended after frame ``F − 1``:
+    ``(..., F + 1, ...)``, so that consecutive pairs include a loop's closing step."""
+    return torch.cat([frames, frames[..., :1, :, :]], dim=-3)
 
 
 def _swept_area(points, segments, segment_stroke, num_strokes, rest, affine, order, pieces, time_order, split=False):
@@ -117,6 +127,9 @@ class LengthAreaLoss(nn.Module):
       equation), or Σ_f Σ_k |L_{f,k} − L⁰_k| against the input (``"initial"``), or both summed.
     * ``"area"`` = λ_area · Σ_i Σ_k A_{i,k}.
 
+    ``periodic`` (a looping motion, ``--loop``): the consecutive sums run over the closing step
+    from frame ``F − 1`` back to frame 0 as well (``|L_0 − L_{F−1}|``, its swept area).
+
     Lengths are rescaled to px of a ``config.reference_canvas`` (256) canvas — × 256 / canvas_size —
     and areas to px² of it — × (256 / canvas_size)² — so the paper's weights (0.1, 1e-5) mean the
     same at any canvas size. Terms are scalars already multiplied by their λ (a term whose λ is 0
@@ -125,10 +138,11 @@ class LengthAreaLoss(nn.Module):
     with ``.to(device, dtype)`` beside the model.
     """
 
-    def __init__(self, sketch: Sketch, config: LossConfig | None = None) -> None:
+    def __init__(self, sketch: Sketch, config: LossConfig | None = None, *, periodic: bool = False) -> None:
         super().__init__()
         self.sketch = sketch
         self.config = config or LossConfig()
+        self.periodic = bool(periodic)
         self.unit = self.config.reference_canvas / sketch.canvas_size
         self.register_buffer("segments", sketch.segments.clone(), persistent=False)
         self.register_buffer("segment_stroke", sketch.segment_stroke.clone(), persistent=False)
@@ -151,13 +165,17 @@ class LengthAreaLoss(nn.Module):
         if cfg.lambda_length > 0:  # a zero weight costs nothing (ablation presets)
             lengths = self._lengths(points)  # (F, K)
             if cfg.length_mode in ("consecutive", "both"):
-                length_term = length_term + (lengths[1:] - lengths[:-1]).abs().sum()
+                steps = torch.cat([lengths, lengths[:1]]) if self.periodic else lengths  # the closing step too
+                length_term = length_term + (steps[1:] - steps[:-1]).abs().sum()
             if cfg.length_mode in ("initial", "both"):
                 length_term = length_term + (lengths - self.rest_lengths.to(lengths)).abs().sum()
         if cfg.lambda_area > 0:
+            affine = affine if cfg.area_interpolation == "affine" else None
+            if self.periodic:
+                points, affine = close_loop(points), close_loop(affine) if affine is not None else None
             area = _swept_area(
                 points, self.segments, self.segment_stroke, self.sketch.num_strokes, self.rest,
-                affine if cfg.area_interpolation == "affine" else None,
+                affine,
                 cfg.area_order, cfg.area_pieces, cfg.area_time_order, cfg.area_split,
             ).sum()
         return {

@@ -40,17 +40,21 @@ __all__ = [
 ]
 
 
-def build_motion_model(kind: str, sketch: Sketch, num_frames: int, config: MotionConfig | None = None) -> MotionModel:
+def build_motion_model(kind: str, sketch: Sketch, num_frames: int, config: MotionConfig | None = None, *,
+                       periodic: bool = False) -> MotionModel:
     """Build the motion network ``kind`` (``"livesketch"`` or ``"field"``) for ``sketch`` over ``num_frames`` frames.
 
+    ``periodic``: a looping motion (``--loop``; see :class:`MotionModel`), frame ``F`` being frame 0 again.
+
     Raises:
-        ConfigError: unknown ``kind``, ``num_frames < 1``, or more parameters than ``config.max_parameters``.
+        ConfigError: unknown ``kind``, ``num_frames < 1`` (``< 3`` when periodic), or more parameters
+        than ``config.max_parameters``.
     """
     config = config or MotionConfig()
     if isinstance(num_frames, bool) or not isinstance(num_frames, int) or num_frames < 1:
         raise ConfigError(f"num_frames must be a positive integer, got {num_frames!r}")
     if kind == "livesketch":
-        return LiveSketchMotion(sketch, num_frames, config)
+        return LiveSketchMotion(sketch, num_frames, config, periodic)
     if kind == "field":
-        return MotionField(sketch, num_frames, config)
+        return MotionField(sketch, num_frames, config, periodic)
     raise ConfigError(f"unknown motion network {kind!r}; choose one of: {', '.join(MOTION_KINDS)}")

@@ -11,9 +11,15 @@ import torch
 from torch import nn
 
 from ..conventions import REFERENCE_CANVAS
+from ..errors import ConfigError
 from ..geometry.affine import apply_affine, rotation_matrices
+from ..geometry.timing import periodic_projection
 from ..svg.sketch import Sketch
 from .config import MotionConfig
+
+
+LOOP_MIN_FRAMES = 3
+"""Fewest frames of a periodic motion: with two, a loop has no smooth harmonic (only ``(−1)^f``)."""
 
 
 @dataclass
@@ -73,14 +79,26 @@ class MotionModel(nn.Module, abc.ABC):
     Device and dtype: parameters and buffers are float32 on the CPU after construction;
     ``model.to(device, dtype)`` moves everything (outputs follow). Units: networks work in px of
     the 256-px reference canvas; ``self.unit = canvas_size / 256`` converts their offsets to canvas px.
+
+    ``periodic`` (``--loop``): the motion repeats every ``F`` frames. Each network reads time as
+    the phase ``2π f / F`` where it reads time at all, and passes its per-frame outputs (local
+    offsets, raw global-head values) through :meth:`_looped`: the nearest trigonometric polynomial
+    of degree ``config.loop_harmonics`` in the phase. Frame ``F`` would then be frame 0, and the
+    step from the last frame to the first is built like every other step. Frame 0 is not pinned
+    (neither network pins it): it starts within ~0.1 px of the rest pose, as without ``periodic``.
     """
 
     kind: str = ""
 
-    def __init__(self, sketch: Sketch, num_frames: int, config: MotionConfig) -> None:
+    def __init__(self, sketch: Sketch, num_frames: int, config: MotionConfig, periodic: bool = False) -> None:
         super().__init__()
         self.sketch = sketch
         self.num_frames = int(num_frames)
+        self.periodic = bool(periodic)
+        if self.periodic:
+            if self.num_frames < LOOP_MIN_FRAMES:
+                raise ConfigError(f"a looping motion needs at least {LOOP_MIN_FRAMES} frames, got {self.num_frames}")
+            self.register_buffer("loop_projection", periodic_projection(self.num_frames, config.loop_harmonics).float(), persistent=False)
         self.num_points = sketch.num_points
         self.config = config
         self.unit = sketch.canvas_size / REFERENCE_CANVAS
@@ -114,6 +132,14 @@ class MotionModel(nn.Module, abc.ABC):
         rel = self.rest - centres
         global_points = centres + torch.einsum("fpij,pj->fpi", per_point[..., :2], rel) + per_point[..., 2]
         return MotionOutput(global_points + local_offsets, local_offsets, global_points, None, affines)
+
+    def _looped(self, values: torch.Tensor) -> torch.Tensor:
+        """``values: (F, ...)`` per-frame outputs, projected onto the periodic motions when the model
+        is periodic (:func:`~sketchmotion.geometry.timing.periodic_projection`); unchanged otherwise."""
+        if not self.periodic:
+            return values
+        flat = values.reshape(self.num_frames, -1)
+        return (self.loop_projection.to(flat) @ flat).view_as(values)
 
     def similarity_raw(self, angle: torch.Tensor, scale: torch.Tensor, shift: torch.Tensor, centre: torch.Tensor) -> dict[str, torch.Tensor]:
         """The raw global-head outputs whose affines are the given whole-drawing similarities.
@@ -194,4 +220,5 @@ class MotionModel(nn.Module, abc.ABC):
         return sum(p.numel() for p in self.parameters() if p.requires_grad)
 
     def extra_repr(self) -> str:
-        return f"kind={self.kind}, frames={self.num_frames}, points={self.num_points}, parameters={self.num_parameters:,}"
+        loop = ", periodic" if self.periodic else ""
+        return f"kind={self.kind}, frames={self.num_frames}{loop}, points={self.num_points}, parameters={self.num_parameters:,}"

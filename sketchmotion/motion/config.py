@@ -63,6 +63,13 @@ class MotionConfig:
     field_layers: int = 2
     """Field network: hidden layers after the first of each head."""
 
+    loop_harmonics: int = 4
+    """Both networks, looping runs (``--loop``) only: the per-frame outputs are the nearest
+    trigonometric polynomial of this degree in the phase ``2π f / F``, capped so that its fastest
+    cycle spans 4 frames or more (:func:`~sketchmotion.geometry.timing.periodic_degree`): 4 keeps
+    cycles of 24, 12, 8 and 6 frames of a 24-frame clip, 2 (cycles of 8 and 4 frames) of an
+    8-frame one. Lower: smoother loops."""
+
     def __post_init__(self) -> None:
         if not isinstance(self.hidden, int) or isinstance(self.hidden, bool) or self.hidden < 2 or self.hidden % 2:
             raise ConfigError(f"motion.hidden must be an even integer >= 2, got {self.hidden!r}")
@@ -78,6 +85,8 @@ class MotionConfig:
             raise ConfigError(f"motion.positional_encoding_base must be > 1, got {self.positional_encoding_base!r}")
         if not 0 <= self.positional_dropout < 1:
             raise ConfigError(f"motion.positional_dropout must be in [0, 1), got {self.positional_dropout!r}")
+        if not isinstance(self.loop_harmonics, int) or isinstance(self.loop_harmonics, bool) or not 1 <= self.loop_harmonics <= 64:
+            raise ConfigError(f"motion.loop_harmonics must be an integer in [1, 64], got {self.loop_harmonics!r}")
         for name in ("field_point_frequencies", "field_frame_frequencies", "field_layers"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value <= 16:

@@ -17,6 +17,12 @@ LiveSketch flattens all F·P point features into one Linear layer per path, so i
 Parameters: 221,961 at the defaults (H = 128) whatever the sketch and frame count. The heads' last
 layers start at ``output_init_gain`` × their default initialisation, so the first output is within
 ~0.1 px of the rest pose while every layer already receives gradient.
+
+Looping (``periodic=True``, ``--loop``): the frame encoder reads the phase ``φ = 2π f / F`` as
+``[sin(2^k φ), cos(2^k φ)]_{k < field_frame_frequencies}`` (:func:`periodic_features`; 1, 2, 4, 8
+cycles per clip), so frame ``F`` would have frame 0's features and the last frame sits beside the
+first, and both heads' per-frame outputs pass through the periodic projection
+(:meth:`MotionModel._looped`). The frame encoder then has one input fewer (the linear ``t``).
 """
 
 from __future__ import annotations
@@ -42,6 +48,19 @@ def fourier_features(values: torch.Tensor, octaves: int) -> torch.Tensor:
     return torch.cat([values, torch.sin(angles), torch.cos(angles)], dim=-1)
 
 
+def periodic_features(phase: torch.Tensor, octaves: int) -> torch.Tensor:
+    """``[sin(2^k φ), cos(2^k φ)]_{k < max(octaves, 1)}`` of a phase in radians: ``(..., 1)`` -> ``(..., 2·max(octaves, 1))``;
+    the same at ``φ`` and ``φ + 2π``."""
+    orders = 2.0 ** torch.arange(max(octaves, 1), dtype=phase.dtype, device=phase.device)
+    angles = phase * orders  # (..., octaves)
+    return torch.cat([torch.sin(angles), torch.cos(angles)], dim=-1)
+
+
+def frame_feature_count(octaves: int, periodic: bool = False) -> int:
+    """Inputs of the frame encoder: ``1 + 2·octaves`` (time ``t``), ``2·max(octaves, 1)`` (phase, periodic)."""
+    return 2 * max(octaves, 1) if periodic else 1 + 2 * octaves
+
+
 def _mlp_tail(hidden: int, layers: int, out: int) -> nn.Sequential:
     modules: list[nn.Module] = []
     for _ in range(layers):
@@ -55,18 +74,21 @@ class MotionField(MotionModel):
 
     kind = "field"
 
-    def __init__(self, sketch: Sketch, num_frames: int, config: MotionConfig | None = None) -> None:
+    def __init__(self, sketch: Sketch, num_frames: int, config: MotionConfig | None = None, periodic: bool = False) -> None:
         config = config or MotionConfig()
-        super().__init__(sketch, num_frames, config)
+        super().__init__(sketch, num_frames, config, periodic)
         hidden = config.hidden
         point_dim = 2 * (1 + 2 * config.field_point_frequencies)
-        frame_dim = 1 + 2 * config.field_frame_frequencies
+        frame_dim = frame_feature_count(config.field_frame_frequencies, self.periodic)
         count = self.count_parameters(hidden, config.field_point_frequencies, config.field_frame_frequencies, config.field_layers,
-                                      self.num_objects)
+                                      self.num_objects, self.periodic)
         if config.max_parameters is not None and count > config.max_parameters:
             raise ConfigError(f"the field network would have {count:,} parameters (limit {config.max_parameters:,})")
         frames = torch.arange(self.num_frames, dtype=torch.float32)
-        self.register_buffer("frame_time", (frames / max(self.num_frames - 1, 1))[:, None], persistent=False)
+        if self.periodic:  # the phase 2π f / F
+            self.register_buffer("frame_time", (frames * (2 * math.pi / self.num_frames))[:, None], persistent=False)
+        else:
+            self.register_buffer("frame_time", (frames / max(self.num_frames - 1, 1))[:, None], persistent=False)
         with seeded(config.seed):
             self.point_encoder = nn.Sequential(nn.Linear(point_dim, hidden), nn.LayerNorm(hidden), nn.LeakyReLU(), nn.Linear(hidden, hidden))
             self.frame_encoder = nn.Sequential(nn.Linear(frame_dim, hidden), nn.LayerNorm(hidden), nn.LeakyReLU(), nn.Linear(hidden, hidden))
@@ -86,11 +108,11 @@ class MotionField(MotionModel):
 
     @staticmethod
     def count_parameters(hidden: int = 128, point_frequencies: int = 6, frame_frequencies: int = 4, layers: int = 2,
-                         num_objects: int = 1) -> int:
+                         num_objects: int = 1, periodic: bool = False) -> int:
         """Parameters of the field network (independent of the sketch's points and the frame count;
-        the last global layer has one affine per object)."""
+        the last global layer has one affine per object; ``periodic``: the looping network's)."""
         h = hidden
-        point_dim, frame_dim = 2 * (1 + 2 * point_frequencies), 1 + 2 * frame_frequencies
+        point_dim, frame_dim = 2 * (1 + 2 * point_frequencies), frame_feature_count(frame_frequencies, periodic)
         encoders = (point_dim * h + h + 2 * h + h * h + h) + (frame_dim * h + h + 2 * h + h * h + h)
         tail = layers * (2 * h + h * h + h) + 2 * h
         local = (h * h + h) + h * h + 2 * h * h + tail + (2 * h + 2)
@@ -101,7 +123,7 @@ class MotionField(MotionModel):
     def set_global_motion(self, angle: torch.Tensor, scale: torch.Tensor, shift: torch.Tensor, centre: torch.Tensor) -> None:
         """Start the global path at a similarity per frame (see :meth:`MotionModel.set_global_motion`):
         the last layer of the global tail, fed each frame's hidden features, is retargeted (F ≤ hidden
-        frames are met exactly)."""
+        frames are met exactly; a periodic model then starts at their periodic projection)."""
         raw = self.similarity_raw(angle, scale, shift, centre)
         _, frame_emb, context = self._embeddings()
         hidden = self.global_tail[:-1](self.global_frame(frame_emb) + self.global_context(context))  # (F, H)
@@ -115,7 +137,8 @@ class MotionField(MotionModel):
         # centred rest positions in units of half the 256-px canvas: about [-1, 1]
         position = (self.rest - self.centre) / (self.unit * 128.0)
         point_emb = self.point_encoder(fourier_features(position, cfg.field_point_frequencies))  # (P, H)
-        frame_emb = self.frame_encoder(fourier_features(self.frame_time, cfg.field_frame_frequencies))  # (F, H)
+        features = periodic_features if self.periodic else fourier_features
+        frame_emb = self.frame_encoder(features(self.frame_time, cfg.field_frame_frequencies))  # (F, H)
         return point_emb, frame_emb, torch.cat([point_emb.mean(0), point_emb.amax(0)])
 
     def forward(self) -> MotionOutput:
@@ -123,10 +146,10 @@ class MotionField(MotionModel):
         cfg = self.config
         point_emb, frame_emb, context = self._embeddings()
         local_hidden = self.local_point(point_emb)[None] + self.local_frame(frame_emb)[:, None] + self.local_context(context)
-        local = self.local_tail(local_hidden)  # (F, P, 2), px of the 256-px canvas
+        local = self._looped(self.local_tail(local_hidden))  # (F, P, 2), px of the 256-px canvas
 
         raw = self.global_tail(self.global_frame(frame_emb) + self.global_context(context))
-        raw = raw.view(self.num_frames, self.num_objects, 7)  # (F, O, 7)
+        raw = self._looped(raw.view(self.num_frames, self.num_objects, 7))  # (F, O, 7)
         translation = raw[..., 0:2] * (cfg.translation_weight * self.unit)
         rotation = raw[..., 2] * cfg.rotation_weight
         shear = raw[..., 3:5] * cfg.shear_weight

@@ -37,6 +37,11 @@ Differences from the reference code, on purpose:
   optimisers); and the training loop must zero both groups every pass (the reference never zeroes
   the global one) — :class:`~sketchmotion.motion.PathOptimizers` does.
 
+Looping (``periodic=True``, ``--loop``): every output has one slot per frame, so no input feature
+can tie frame ``F`` to frame 0; instead the local offsets and each head's per-frame values pass
+through the periodic projection (:meth:`MotionModel._looped`), a fixed ``(F, F)`` matrix. The
+layers, their sizes and their initialisation are those of the unlooped network.
+
 """
 
 from __future__ import annotations
@@ -73,9 +78,9 @@ class LiveSketchMotion(MotionModel):
 
     kind = "livesketch"
 
-    def __init__(self, sketch: Sketch, num_frames: int, config: MotionConfig | None = None) -> None:
+    def __init__(self, sketch: Sketch, num_frames: int, config: MotionConfig | None = None, periodic: bool = False) -> None:
         config = config or MotionConfig()
-        super().__init__(sketch, num_frames, config)
+        super().__init__(sketch, num_frames, config, periodic)
         hidden, frames, points = config.hidden, self.num_frames, self.num_points
         flat = frames * points * hidden
         count = self.count_parameters(points, frames, hidden, self.num_objects)
@@ -130,7 +135,8 @@ class LiveSketchMotion(MotionModel):
     @torch.no_grad()
     def set_global_motion(self, angle: torch.Tensor, scale: torch.Tensor, shift: torch.Tensor, centre: torch.Tensor) -> None:
         """Start the global path at a similarity per frame (see :meth:`MotionModel.set_global_motion`):
-        each head's last layer, fed its own hidden features, is retargeted to the raw outputs."""
+        each head's last layer, fed its own hidden features, is retargeted to the raw outputs (a
+        periodic model then starts at their periodic projection)."""
         raw = self.similarity_raw(angle, scale, shift, centre)
         shared = self.global_shared(self.features())  # (1, H)
         for head, name in ((self.translation_head, "translation"), (self.rotation_head, "rotation"),
@@ -141,12 +147,12 @@ class LiveSketchMotion(MotionModel):
         """Every frame's control points (see :class:`MotionOutput`); differentiable w.r.t. all parameters."""
         frames, points, cfg = self.num_frames, self.num_points, self.config
         flat = self.features()
-        local = self.local_out(self.local_body(self.local_in(flat))).view(frames, points, 2)
+        local = self._looped(self.local_out(self.local_body(self.local_in(flat))).view(frames, points, 2))
         shared = self.global_shared(flat)
         objects = self.num_objects
-        translation = self.translation_head(shared).view(frames, objects, 2) * (cfg.translation_weight * self.unit)
-        rotation = self.rotation_head(shared).view(frames, objects) * cfg.rotation_weight
-        shear = self.shear_head(shared).view(frames, objects, 2) * cfg.shear_weight
-        scale = 1.0 + self.scale_head(shared).view(frames, objects, 2) * cfg.scale_weight
+        translation = self._looped(self.translation_head(shared).view(frames, objects, 2)) * (cfg.translation_weight * self.unit)
+        rotation = self._looped(self.rotation_head(shared).view(frames, objects)) * cfg.rotation_weight
+        shear = self._looped(self.shear_head(shared).view(frames, objects, 2)) * cfg.shear_weight
+        scale = 1.0 + self._looped(self.scale_head(shared).view(frames, objects, 2)) * cfg.scale_weight
         affine = compose_affine(scale, shear, rotation, translation)
         return self._output(local, affine)

@@ -169,6 +169,13 @@ class RunConfig:
     """A prompt per object id (``--object ID=PROMPT``): that object, rendered alone, is guided by it
     (the whole drawing by ``prompt`` when one is given)."""
     fps: float = 8.0
+    """Frame rate of the run's frames: frame ``f`` is shown from ``f / fps`` s, so the clip lasts
+    ``F / fps`` s. Outputs may be resampled to another rate (``--fps``), keeping the duration."""
+    loop: bool = False
+    """A looping motion (``--loop``): the motion networks make frame ``F`` frame 0 again
+    (``build_motion_model(..., periodic=True)``) and LA's consecutive terms include the closing
+    step from the last frame to the first; exports resample it periodically. Needs 3 frames or
+    more and the joint fitter."""
     method: Literal["sds", "video"] = "sds"
     """``sds``: Score Distillation through the prior (LiveSketch); ``video``: sample ONE clip from the
     prior conditioned on the still sketch (``generation``), then fit the strokes to it with

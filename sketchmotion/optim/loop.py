@@ -156,7 +156,8 @@ def optimise(
     opt_local, opt_global = optimizers.optimizers
     refiner = opt_refine = None
     if schedule_paper:
-        refiner = RefinementMLP(config.num_frames, sketch.canvas_size).to(device, dtype)
+        harmonics = model.config.loop_harmonics if getattr(model, "periodic", False) else None  # a looped motion stays looped
+        refiner = RefinementMLP(config.num_frames, sketch.canvas_size, loop_harmonics=harmonics).to(device, dtype)
         opt_refine = adam(refiner.parameters(), lr=config.refine_lr)
     generator = torch.Generator().manual_seed(config.seed)
     history: list[dict[str, float]] = []

@@ -12,6 +12,8 @@ import math
 import torch
 from torch import nn
 
+from ..geometry.timing import periodic_projection
+
 
 class RefinementMLP(nn.Module):
     """``refined = points + mlp(features(points, frame))``, initialised to the identity.
@@ -21,11 +23,19 @@ class RefinementMLP(nn.Module):
         canvas_size: canvas side in px (inputs are normalised by it).
         hidden: width of the hidden layers.
         frequencies: sinusoidal frequencies of the frame-index encoding.
+        loop_harmonics: a looping motion (``--loop``; None: not looped): the encoding reads the
+            phase ``2π f / F`` (``2^k`` cycles per clip), the same at frame ``F`` as at frame 0, and
+            the offsets are kept on the periodic motions of this degree, like the motion network's
+            (:func:`~sketchmotion.geometry.timing.periodic_projection`).
     """
 
-    def __init__(self, num_frames: int, canvas_size: int, hidden: int = 64, frequencies: int = 4) -> None:
+    def __init__(self, num_frames: int, canvas_size: int, hidden: int = 64, frequencies: int = 4,
+                 loop_harmonics: int | None = None) -> None:
         super().__init__()
         self.num_frames = num_frames
+        self.periodic = loop_harmonics is not None
+        if self.periodic:
+            self.register_buffer("loop_projection", periodic_projection(num_frames, loop_harmonics).float(), persistent=False)
         self.canvas_size = float(canvas_size)
         self.frequencies = frequencies
         in_dim = 2 + 2 * frequencies
@@ -39,9 +49,15 @@ class RefinementMLP(nn.Module):
         """``points: (F, P, 2)`` canvas px -> refined ``(F, P, 2)`` canvas px."""
         num_frames, num_points, _ = points.shape
         xy = points / self.canvas_size * 2.0 - 1.0
-        phase = torch.linspace(0.0, 1.0, num_frames, device=points.device, dtype=points.dtype)
-        freqs = 2.0 ** torch.arange(self.frequencies, device=points.device, dtype=points.dtype) * math.pi
+        if self.periodic:  # f / F with 2π 2^k: frame F would be frame 0
+            phase = torch.arange(num_frames, device=points.device, dtype=points.dtype) / num_frames
+            freqs = 2.0 ** torch.arange(self.frequencies, device=points.device, dtype=points.dtype) * (2 * math.pi)
+        else:
+            phase = torch.linspace(0.0, 1.0, num_frames, device=points.device, dtype=points.dtype)
+            freqs = 2.0 ** torch.arange(self.frequencies, device=points.device, dtype=points.dtype) * math.pi
         angles = phase[:, None] * freqs[None]
         frame_feat = torch.cat([angles.sin(), angles.cos()], dim=-1)[:, None].expand(num_frames, num_points, -1)
         offset = self.net(torch.cat([xy, frame_feat], dim=-1)) * (self.canvas_size / 2.0)
+        if self.periodic:
+            offset = (self.loop_projection.to(offset) @ offset.reshape(num_frames, -1)).view_as(offset)
         return points + offset

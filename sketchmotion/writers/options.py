@@ -6,12 +6,20 @@ from dataclasses import dataclass
 from typing import Literal
 
 from ..errors import ConfigError
+from ..geometry.timing import INTERPOLATIONS, resampled_frame_count
 
 Playback = Literal["loop", "pingpong"]
 SvgInterpolation = Literal["discrete", "linear"]
+Interpolation = Literal["cubic", "linear"]
 
 MAX_SIZE = 8192
 """Largest accepted output width in px (a 24-frame GIF at this width is already ~1.6 GB of pixels)."""
+
+MAX_FPS = 240.0
+"""Highest output frame rate (``--fps``): above any display's refresh rate."""
+
+MAX_OUTPUT_FRAMES = 10_000
+"""Most frames an export may resample to (a 128-frame clip at 8 fps is 3,840 frames at 240 fps)."""
 
 
 @dataclass(frozen=True)
@@ -32,6 +40,12 @@ class ExportOptions:
         svg_interpolation: ``"discrete"`` (default) holds each frame for ``1 / fps`` s in the
             animated SVG, exactly like the GIF and MP4; ``"linear"`` morphs between frames for
             smooth browser playback (the path command structure is identical in every frame).
+        fps: frame rate of the outputs (at most :data:`MAX_FPS`): the animation's frames are
+            keyframes and every output gets the frames of the same clip at this rate
+            (:meth:`~sketchmotion.animation.Animation.resampled`), the duration kept. None: the
+            animation's own frames at its own rate.
+        interpolate: how the control points move between keyframes when resampling: ``"cubic"``
+            (C1 Catmull-Rom through the keyframes) or ``"linear"``; periodic for a looping animation.
     """
 
     size: int = 512
@@ -39,6 +53,8 @@ class ExportOptions:
     background: str | None = "white"
     filmstrip_frames: int = 8
     svg_interpolation: SvgInterpolation = "discrete"
+    fps: float | None = None
+    interpolate: Interpolation = "cubic"
 
     def __post_init__(self) -> None:
         if isinstance(self.size, bool) or not isinstance(self.size, int) or not 1 <= self.size <= MAX_SIZE:
@@ -51,6 +67,11 @@ class ExportOptions:
             raise ConfigError(f"svg_interpolation must be 'discrete' or 'linear', got {self.svg_interpolation!r}")
         if self.background is not None:
             _parse_color(self.background)
+        if self.fps is not None and (isinstance(self.fps, bool) or not isinstance(self.fps, (int, float))
+                                     or not (0 < self.fps <= MAX_FPS)):
+            raise ConfigError(f"fps must be a number > 0 and at most {MAX_FPS:g}, got {self.fps!r}")
+        if self.interpolate not in INTERPOLATIONS:
+            raise ConfigError(f"interpolate must be one of {', '.join(INTERPOLATIONS)}, got {self.interpolate!r}")
 
     @property
     def raster_background(self) -> str:
@@ -61,6 +82,18 @@ class ExportOptions:
     def background_rgb(self) -> tuple[int, int, int]:
         """:attr:`raster_background` as 0-255 RGB."""
         return _parse_color(self.raster_background)
+
+
+def output_frame_count(num_frames: int, fps_in: float, fps_out: float) -> int:
+    """Frames of ``num_frames`` frames at ``fps_in`` resampled to ``fps_out`` (same duration,
+    :func:`~sketchmotion.geometry.timing.resample_times`); :class:`ConfigError` above :data:`MAX_OUTPUT_FRAMES`."""
+    count = resampled_frame_count(num_frames, fps_in, fps_out)
+    if count > MAX_OUTPUT_FRAMES:
+        raise ConfigError(
+            f"{num_frames} frames at {fps_in:g} fps resampled to {fps_out:g} fps would be {count:,} frames "
+            f"(at most {MAX_OUTPUT_FRAMES:,}): ask for a lower --fps"
+        )
+    return count
 
 
 def _parse_color(color: object) -> tuple[int, int, int]:

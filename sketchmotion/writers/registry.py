@@ -21,7 +21,7 @@ from ..animation import Animation
 from ..errors import ConfigError, InputError, WriterError
 from ..io import check_writable_path
 from .frames import FrameCache
-from .options import ExportOptions, Playback
+from .options import ExportOptions, Playback, output_frame_count
 
 WriteFunction = Callable[[Animation, Path, ExportOptions, FrameCache], Path]
 
@@ -144,6 +144,8 @@ def write_outputs(
     background: str | None = "white",
     filmstrip_frames: int = 8,
     svg_interpolation: str = "discrete",
+    fps: float | None = None,
+    interpolate: str = "cubic",
 ) -> list[Path]:
     """Write ``animation`` to every path in ``outputs``, each in the format its extension names.
 
@@ -151,6 +153,12 @@ def write_outputs(
     frame is rendered at most once however many raster outputs are asked for; each output is
     written to a temporary name and renamed, so an interrupted export leaves no partial file. See
     :class:`~sketchmotion.writers.options.ExportOptions` for the options.
+
+    ``fps`` (not None and not the animation's rate) resamples the animation once, before any
+    writer sees it (:meth:`Animation.resampled`): every output, the animated SVG's SMIL values and
+    keyTimes and the Lottie keyframes included, then holds the frames of the resampled curve at
+    ``fps`` (a path's SMIL or Lottie interpolation is a straight line between two values; only a
+    keyframe per output frame plays the curve itself).
 
     Returns:
         the written paths, in the order given.
@@ -160,9 +168,13 @@ def write_outputs(
         WriterError: an output could not be written.
     """
     options = ExportOptions(
-        size=size, playback=playback, background=background, filmstrip_frames=filmstrip_frames, svg_interpolation=svg_interpolation  # type: ignore[arg-type]
+        size=size, playback=playback, background=background, filmstrip_frames=filmstrip_frames, svg_interpolation=svg_interpolation,  # type: ignore[arg-type]
+        fps=fps, interpolate=interpolate,  # type: ignore[arg-type]
     )
     plan = check_outputs(outputs)
+    if options.fps is not None:
+        output_frame_count(animation.num_frames, animation.fps, options.fps)
+        animation = animation.resampled(options.fps, options.interpolate)
     frames = FrameCache(animation, options.size, options.raster_background)
     return [spec.write(animation, path, options, frames) for path, spec in plan]
 
