@@ -157,7 +157,7 @@ def animate(
     if resume is not None:
         config = load_run_config(resume).with_overrides({"optim.steps": steps})
         if _given(ctx, "loop") and loop != config.loop:
-            raise fail(f"--loop cannot be added to the run in {resume}: it was not looped (a looped network cannot continue it)")
+            raise fail("--loop cannot be added by --resume: the run was not looped, and a looped network cannot continue it")
         run_folder = resume
     else:
         if sketch is None:
