@@ -8,9 +8,11 @@ from typing import Annotated, List, Optional
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+from sketchmotion.limits import MAX_FPS
+
 from .choices import (
-    DEVICE_HELP, DTYPE_HELP, FIT_HELP, PRESET_HELP, PRIOR_FAMILY_HELP, Device, DType, Fit, MotionKind, Optimizer, Passes, Preset,
-    PriorFamily, Schedule,
+    DEVICE_HELP, DTYPE_HELP, FIT_HELP, INTERPOLATE_HELP, PRESET_HELP, PRIOR_FAMILY_HELP, Device, DType, Fit, Interpolation,
+    MotionKind, Optimizer, Passes, Preset, PriorFamily, Schedule,
 )
 from .common import check_finite_options, check_output_folder, check_outputs, err_console, fail, guarded, markup_safe, say, warn
 from .panels import GUIDANCE, INPUT_OUTPUT, METHOD, OBJECTS, PRIOR, REGULARISERS, RUN, SAMPLING, PanelledCommand
@@ -24,7 +26,7 @@ def _terms_text(terms: dict[str, float]) -> str:
 
 
 _SETTINGS_OF_OPTION = {
-    "steps": ("optim.steps",), "frames": ("optim.num_frames",), "size": ("optim.render_size",), "fps": ("fps",),
+    "steps": ("optim.steps",), "frames": ("optim.num_frames",), "size": ("optim.render_size",),
     "seed": ("optim.seed",), "motion": ("motion_kind",), "schedule": ("optim.regularizer_schedule",),
     "passes": ("optim.passes",), "lambda_length": ("losses.lambda_length",), "lambda_area": ("losses.lambda_area",),
     "lambda_arap": ("losses.lambda_arap",), "guidance_scale": ("optim.guidance_scale_local", "guidance.guidance_scale"),
@@ -94,7 +96,9 @@ def animate(
     steps: Annotated[Optional[int], typer.Option(metavar="N", help="Optimisation steps (preset default: 1000; fast: 200).", min=0, rich_help_panel=RUN)] = None,
     frames: Annotated[Optional[int], typer.Option(metavar="N", help="Number of frames (default 24; with --target, the target's).", min=2, max=128, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
     size: Annotated[int, typer.Option(metavar="PX", help="Frame size the guidance sees.", min=8, max=2048, rich_help_panel=INPUT_OUTPUT)] = 256,
-    fps: Annotated[float, typer.Option(metavar="FPS", help="Playback frames per second.", min=0.1, rich_help_panel=INPUT_OUTPUT)] = 8.0,
+    fps: Annotated[Optional[float], typer.Option(metavar="FPS", help="Output frame rate: keyframes resampled in time (default: as run).", min=0.1, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
+    interpolate: Annotated[Interpolation, typer.Option(metavar="MODE", help=INTERPOLATE_HELP, rich_help_panel=INPUT_OUTPUT)] = Interpolation.cubic,
+    loop: Annotated[bool, typer.Option("--loop", metavar="", help="Periodic motion: frame F would be frame 0 again (kept by --resume).", rich_help_panel=METHOD)] = False,
     model: Annotated[str, typer.Option(metavar="ID|DIR", help="Text-to-video model: hub id, folder, or toy (shipped, CPU).", rich_help_panel=PRIOR)] = "ali-vilab/text-to-video-ms-1.7b",
     revision: Annotated[Optional[str], typer.Option(metavar="REV", help="Hub revision (branch, tag or commit) of --model.", rich_help_panel=PRIOR)] = None,
     prior_family: Annotated[Optional[PriorFamily], typer.Option(metavar="NAME", help=PRIOR_FAMILY_HELP, show_default=False, rich_help_panel=PRIOR)] = None,
@@ -144,13 +148,17 @@ def animate(
         guidance_scale_global=guidance_scale_global, lr_local=lr_local, lr_global=lr_global, strength=strength,
         max_segment_length=max_segment_length,
     )
+    if fps is not None and fps > MAX_FPS:
+        raise fail(f"--fps must be at most {MAX_FPS:g}, got {fps:g}")
     check_outputs(output)
     check_output_folder(run_dir, "--run-dir")
     from sketchmotion.optim import RunConfig
-    from sketchmotion.pipeline import animate as run_animate, load_run_config
+    from sketchmotion.pipeline import animate as run_animate, check_loop, load_run_config
 
     if resume is not None:
         config = load_run_config(resume).with_overrides({"optim.steps": steps})
+        if _given(ctx, "loop") and loop != config.loop:
+            raise fail("--loop cannot be added by --resume: the run was not looped, and a looped network cannot continue it")
         run_folder = resume
     else:
         if sketch is None:
@@ -195,7 +203,7 @@ def animate(
             "target": str(target) if target else None, "model": model, "revision": revision, "offline": offline,
             "prior_family": prior_family.value if prior_family is not None else None,
             "device": device.value, "dtype": dtype.value, "canvas_size": canvas, "fit": fit.value,
-            "max_segment_length": max_segment_length, "fps": fps, "motion_kind": motion.value, "preset": preset.value,
+            "max_segment_length": max_segment_length, "loop": loop, "motion_kind": motion.value, "preset": preset.value,
             "objects": objects, "object_prompts": prompts_by_object or None, "method": method,
             "generation.strength": strength, "generation.steps": sample_steps, "generation.sampler": sampler,
             "generation.anchor_first": anchor_first,
@@ -219,6 +227,7 @@ def animate(
             config, applied = apply_model_defaults(config, given=given, preset_chosen=_given(ctx, "preset"))
             if applied:
                 say(describe_applied(model, applied), "cyan", stderr=True)
+        check_loop(config)  # --loop with too few frames or the track fitter fails now, not after loading
         run_folder = run_dir
 
     columns = [
@@ -257,6 +266,8 @@ def animate(
                 log=warn,
                 export_size=export_size,
                 on_ready=on_ready,
+                export_fps=fps,
+                interpolate=interpolate.value,
             )
         except BaseException:
             if bar.tasks[0].total is None:  # refused while loading: the error is the one line left

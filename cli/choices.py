@@ -11,7 +11,7 @@ from enum import Enum
 from typing import Iterable
 
 # sketchmotion.names only: building --help must not import torch (tests/test_cli_startup.py)
-from sketchmotion.names import FAMILIES, FITS, MOTION_KINDS, OPTIMIZERS, PASSES, PRESET_DESCRIPTIONS, REGULARIZER_SCHEDULES
+from sketchmotion.names import FAMILIES, FITS, MOTION_KINDS, OPTIMIZERS, PASSES, INTERPOLATIONS, PRESET_DESCRIPTIONS, REGULARIZER_SCHEDULES
 
 
 def one_of(values: Iterable[str]) -> str:
@@ -31,6 +31,8 @@ Passes = _choices("Passes", PASSES)
 Optimizer = _choices("Optimizer", OPTIMIZERS)
 Fit = _choices("Fit", FITS)
 PriorFamily = _choices("PriorFamily", FAMILIES)
+Interpolation = _choices("Interpolation", INTERPOLATIONS)
+INTERPOLATE_HELP = "Between keyframes with --fps: cubic (C1) or linear."
 PRIOR_FAMILY_HELP = one_of(FAMILIES) + " (default: detected from the model)."
 
 PRESET_HELP = "Settings: " + one_of(PRESET_DESCRIPTIONS) + "."

@@ -128,3 +128,5 @@ resvg for a 512 x 5e8 px pixmap (and the drawing would fill a sliver of the squa
 this limit a 512 px wide export is 16384 px tall."""
 MAX_RUN_NAME_BYTES = 255
 """Longest run name in UTF-8 bytes: one folder name (``NAME_MAX`` of the common file systems)."""
+MAX_FPS = 240.0
+"""Highest frame rate an output is resampled to (``--fps``): above any display's refresh rate."""

@@ -28,6 +28,8 @@ OBJECT_MODES = ("none", "groups", "auto")
 """How strokes are grouped into objects (``--objects``), besides a JSON file."""
 VAE_CHUNK_MODES = ("auto", "all")
 """Values of ``--vae-chunk`` besides a frame count."""
+INTERPOLATIONS = ("cubic", "linear")
+"""How control points move between keyframes when outputs are resampled in time (``--interpolate``)."""
 AUTOCASTS = ("auto", "bfloat16", "float16", "off")
 """Values of ``--autocast``."""
 
