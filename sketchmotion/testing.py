@@ -378,14 +378,24 @@ def toy_model_path() -> Path:
     return TOY_MODEL_DIR
 
 
-def _train_toy_prior(args: argparse.Namespace) -> Path:
-    from .toy_prior.train import TrainConfig, train_toy_prior
+def _train_config(args: argparse.Namespace, **defaults: Any):
+    """The run's :class:`~.toy_prior.train.TrainConfig`: ``defaults`` under the options given."""
+    from .toy_prior.train import TrainConfig
 
     sources = args.sources or [str(folder) for folder in _default_toy_sources()]
-    config = TrainConfig(seed=args.seed, minutes=args.minutes, steps=args.steps, sources=sources)
     if args.threads:
         torch.set_num_threads(args.threads)
-    return train_toy_prior(args.directory, config)
+    given = {name: getattr(args, name) for name in ("steps", "lr", "warmup", "local_weight", "eval_every", "eval_clips", "batch", "checkpoint_every") if getattr(args, name) is not None}
+    if args.clips is not None:
+        given["train_clips"] = args.clips
+    return TrainConfig(seed=args.seed, minutes=args.minutes, sources=sources, **{**defaults, **given})
+
+
+def _train_toy_prior(args: argparse.Namespace) -> Path:
+    from .toy_prior.train import train_toy_prior
+
+    init = {} if args.init is None else {"init": str(_toy_folder(args.init))}
+    return train_toy_prior(args.directory, _train_config(args, **init), resume=args.resume, until_step=args.until_step)
 
 
 def _refine_toy_decoder(args: argparse.Namespace) -> Path:
@@ -399,15 +409,14 @@ def _refine_toy_decoder(args: argparse.Namespace) -> Path:
 
 
 def _finetune_toy_prior(args: argparse.Namespace) -> Path:
-    from .toy_prior.train import FinetuneConfig, finetune_toy_prior
+    from .toy_prior.train import train_toy_prior
 
-    sources = args.sources or [str(folder) for folder in _default_toy_sources()]
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    source = _toy_folder(args.source)
-    config = FinetuneConfig(seed=args.seed, minutes=args.minutes, steps=args.steps, clips=args.clips,
-                            focus_clips=args.focus_clips, sources=sources)
-    return finetune_toy_prior(source, args.directory, config)
+    config = _train_config(args, init=str(_toy_folder(args.source)), **FINETUNE_DEFAULTS)
+    return train_toy_prior(args.directory, config, resume=args.resume, until_step=args.until_step)
+
+
+FINETUNE_DEFAULTS = {"steps": 2000, "lr": 1e-3, "warmup": 50, "train_clips": 10000}
+"""``finetune-toy-prior``'s settings where the user gave none (``train-toy-prior --init`` with these)."""
 
 
 def _toy_folder(name: str) -> Path:
@@ -419,9 +428,12 @@ def _toy_folder(name: str) -> Path:
 
 
 def _default_toy_sources() -> list[Path]:
-    """``examples/`` of this checkout, and the shared corpus beside it when present."""
+    """``examples/`` of this checkout, and the shared corpus beside it when present (LiveSketch's
+    sketches and the two icon sets: outline and filled)."""
     root = Path(__file__).resolve().parent.parent
-    return [folder for folder in (root / "examples", root.parent / "shared" / "sketches" / "livesketch") if folder.is_dir()]
+    corpus = root.parent / "shared" / "sketches"
+    folders = (root / "examples", corpus / "livesketch", corpus / "heroicons-outline", corpus / "bootstrap-icons")
+    return [folder for folder in folders if folder.is_dir()]
 
 
 def _toy_command(commands, name: str, help_text: str, description: str, *, seed: int, derived: bool) -> argparse.ArgumentParser:
@@ -435,8 +447,23 @@ def _toy_command(commands, name: str, help_text: str, description: str, *, seed:
     command.add_argument("--seed", type=int, default=seed, help=f"seed of data, initialisation and noise (default {seed})")
     command.add_argument("--threads", type=int, default=1, help="torch threads (default 1; 0 = torch's default)")
     command.add_argument("--sources", nargs="*", default=None,
-                         help="folders of training sketches (default: examples/ and ../shared/sketches/livesketch)")
+                         help="folders of training drawings (default: examples/ and ../shared/sketches/{livesketch,heroicons-outline,bootstrap-icons})")
     return command
+
+
+def _training_options(command: argparse.ArgumentParser, *, steps: int, lr: float = 2e-3) -> None:
+    command.add_argument("--steps", type=int, default=None, help=f"steps of the UNet stage, the schedule's length (default {steps})")
+    command.add_argument("--minutes", type=float, default=None, help="stop after this many minutes, resumable (default: no limit)")
+    command.add_argument("--until-step", type=int, default=None, help="stop after this step, resumable")
+    command.add_argument("--resume", action="store_true", help="continue the stopped run of DIR exactly (same options)")
+    command.add_argument("--clips", type=int, default=None, help="training clips (default 10000)")
+    command.add_argument("--lr", type=float, default=None, help=f"peak learning rate (default {lr:g})")
+    command.add_argument("--warmup", type=int, default=None, help="warm-up steps")
+    command.add_argument("--local-weight", type=float, default=None, help="weight of each local motion in the clip mix (default 2)")
+    command.add_argument("--eval-every", type=int, default=None, help="steps between held-out checks (default 300)")
+    command.add_argument("--eval-clips", type=int, default=None, help="held-out clips of the check (default 96)")
+    command.add_argument("--batch", type=int, default=None, help="clips per step (default 24)")
+    command.add_argument("--checkpoint-every", type=int, default=None, help="steps between saved states (default 50)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -453,22 +480,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             command.add_argument("--family", choices=TINY_FAMILIES, default="modelscope",
                                  help="prior family and folder layout (default modelscope)")
     train = _toy_command(commands, "train-toy-prior", "train the toy text-to-video prior into DIR",
-                         "Train the toy text-to-video prior (the one shipped in sketchmotion/pretrained/toy_model) into DIR.",
-                         seed=0, derived=False)
-    train.add_argument("--minutes", type=float, default=75.0, help="time budget of the UNet training (default 75)")
-    train.add_argument("--steps", type=int, default=None, help="exact number of UNet steps (overrides --minutes)")
+                         "Train the toy text-to-video prior (the one shipped in sketchmotion/pretrained/toy_model) into DIR; "
+                         "the run's state goes to DIR.state/ (--resume continues it exactly).", seed=0, derived=False)
+    train.add_argument("--init", default=None, help="start from this trained toy folder ('toy': the shipped one): "
+                                                    "fine-tune its UNet and text encoder, keep its VAE")
+    _training_options(train, steps=2400)
     refine = _toy_command(commands, "refine-toy-decoder", "refine the decoder of a trained toy prior into DIR",
                           "Train the VAE decoder of a toy prior alone (encoder, UNet and text encoder unchanged) into DIR.",
                           seed=1, derived=True)
     refine.add_argument("--steps", type=int, default=3000, help="decoder steps (default 3000)")
     refine.add_argument("--clips", type=int, default=2000, help="fresh training clips (default 2000)")
     finetune = _toy_command(commands, "finetune-toy-prior", "fine-tune a trained toy prior's UNet and text encoder into DIR",
-                            "Fine-tune a trained toy prior's UNet and text encoder on fresh clips, spins over-sampled "
-                            "(VAE unchanged), into DIR.", seed=7, derived=True)
-    finetune.add_argument("--minutes", type=float, default=35.0, help="time budget (default 35)")
-    finetune.add_argument("--steps", type=int, default=None, help="exact number of steps (overrides --minutes)")
-    finetune.add_argument("--clips", type=int, default=6000, help="fresh clips of the whole vocabulary (default 6000)")
-    finetune.add_argument("--focus-clips", type=int, default=3000, help="fresh clips of the spins alone (default 3000)")
+                            "Fine-tune a trained toy prior's UNet and text encoder on fresh clips of the whole vocabulary, "
+                            "local motions over-sampled, its tokenizer grown by new words (VAE unchanged), into DIR: "
+                            "train-toy-prior --init with fine-tuning settings.", seed=7, derived=True)
+    _training_options(finetune, steps=FINETUNE_DEFAULTS["steps"], lr=FINETUNE_DEFAULTS["lr"])
     args = parser.parse_args(argv)
     try:
         if args.command == "train-toy-prior":

@@ -57,5 +57,14 @@ def prompt_errors(unet, text_encoder, tokenizer, alphas_cumprod, latents: torch.
 
 def classify_clips(unet, text_encoder, tokenizer, scheduler, latents: torch.Tensor, labels: torch.Tensor, *, seed: int = 0) -> float:
     """Fraction of clips whose lowest-error prompt is their own motion (see module docstring)."""
-    errors = prompt_errors(unet, text_encoder, tokenizer, scheduler.alphas_cumprod, latents, seed=seed)
-    return float((errors.argmin(dim=1) == labels).float().mean())
+    return classify_by_prompt(unet, text_encoder, tokenizer, scheduler, latents, labels, seed=seed)[0]
+
+
+def classify_by_prompt(unet, text_encoder, tokenizer, scheduler, latents: torch.Tensor, labels: torch.Tensor, *,
+                       seed: int = 0, prompts=PROMPTS) -> tuple[float, dict[str, float]]:
+    """``(accuracy, {prompt: accuracy over its clips})`` of the check on ``latents (N, F, C, h, w)``
+    with ``labels (N,)`` indexing ``prompts`` (a prompt without clips is left out)."""
+    errors = prompt_errors(unet, text_encoder, tokenizer, scheduler.alphas_cumprod, latents, seed=seed, prompts=prompts)
+    right = (errors.argmin(dim=1) == labels).float()
+    per_prompt = {prompt: float(right[labels == index].mean()) for index, prompt in enumerate(prompts) if (labels == index).any()}
+    return float(right.mean()), per_prompt

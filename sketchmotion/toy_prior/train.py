@@ -2,20 +2,24 @@
 
 Reads top to bottom (nanoGPT style):
 
-1. synthetic clips (:mod:`.data`): training sketches and random strokes, 8 frames at 64 px;
+1. synthetic clips (:mod:`.data`): drawings of every style and random strokes moving in the
+   vocabulary's twelve ways, 8 frames at 64 px, local motions weighted ``local_weight``;
 2. the VAE (``AutoencoderKL``, 4 blocks: 64 px -> 8x8x4 latents) on single frames, ink-weighted
-   MSE + a small KL; its ``scaling_factor`` set to 1 / std of the latents;
-3. the clips encoded once (posterior mean and std); then the decoder alone refined on them
-   (:func:`refine_decoder`: the encoder is frozen, so the latents the UNet learns and SDS encodes
-   do not change; only the clips ``--method video`` decodes get sharper);
-4. the UNet (``UNet3DConditionModel``) and the text encoder (``CLIPTextModel`` on the word-level
-   tokenizer, token embeddings initialised with std 1 so that prompts differ from step 0)
-   trained together on the noise-prediction loss: ModelScope's DDPM schedule, 10 % of prompts
-   dropped to "" (classifier-free guidance), half of the timesteps drawn from SDS's range;
-5. every ``eval_every`` steps the denoising-classification check (:func:`.check.classify_clips`)
-   on held-out sketches, and the model folder written (atomically) in the ModelScope layout.
+   MSE + a small KL; its ``scaling_factor`` set to 1 / std of the latents; the clips encoded once
+   (posterior mean and std); then the decoder alone refined (:func:`refine_decoder`). A run with
+   ``init`` (a trained toy folder, e.g. the shipped one) skips this stage and keeps that VAE: it
+   fine-tunes the UNet and text encoder, the tokenizer grown by the new words (their embeddings
+   drawn with std 1, the old ones kept);
+3. the UNet (``UNet3DConditionModel``) and the text encoder (``CLIPTextModel`` on the word-level
+   tokenizer) trained together on the noise-prediction loss (:func:`denoising_loss`): ModelScope's
+   DDPM schedule, 10 % of prompts dropped to "", half of the timesteps from SDS's range; warm-up
+   then cosine over ``steps``;
+4. every ``eval_every`` steps the denoising-classification check (:func:`.check.classify_by_prompt`)
+   on held-out drawings of every style, and the model folder written (atomically) in the
+   ModelScope layout; every ``checkpoint_every`` steps the run's state (:mod:`.state`).
 
-Everything is seeded; ``--steps`` fixes the run exactly, ``--minutes`` bounds it by time.
+Everything is seeded. ``minutes`` (or ``until_step``) stops a run early with its state saved;
+``resume`` continues it exactly: the same weights as a run that never stopped.
 """
 
 from __future__ import annotations
@@ -30,31 +34,38 @@ from typing import Callable
 import torch
 import torch.nn.functional as F
 
+from ..errors import InputError
+from ..geometry.deformations import LOCAL_KINDS
 from ..io import atomic_dir
 from ..pretrained.toy import DEFAULTS_FILE
-from .check import classify_clips, encode_clips
+from .check import classify_by_prompt, encode_clips
 from .data import HELD_OUT, coverage_to_frames, load_shapes, make_clips
+from .state import config_json, extend_token_embeddings, load_state, save_state, state_dir
 from .vocabulary import MAX_TOKENS, MOTIONS, PROMPTS, build_tokenizer, save_tokenizer, word_level_vocab
-
 
 
 @dataclass
 class TrainConfig:
-    """Every knob of a toy-prior training run (written into the model folder)."""
+    """Every knob of a toy-prior training run (written into the model folder and its checkpoint)."""
 
     seed: int = 0
     num_frames: int = 8
     size: int = 64
     train_clips: int = 10000
-    eval_clips: int = 64
+    eval_clips: int = 96
+    local_weight: float = 2.0
+    """Weight of each local motion (sway, wave, flap, bounce) against 1 for each whole-drawing one
+    in the clip mix (2.0: half of the clips are local)."""
     vae_steps: int = 400
     vae_batch: int = 16
     vae_lr: float = 2e-3
     decoder_steps: int = 3000
     decoder_batch: int = 32
     decoder_lr: float = 1e-3
-    steps: int | None = None
-    minutes: float = 75.0
+    steps: int = 2400
+    """Steps of the UNet stage: the learning-rate schedule's length."""
+    minutes: float | None = None
+    """Wall-clock budget of the UNet stage; the run stops there, resumable (None: no budget)."""
     batch: int = 24
     lr: float = 2e-3
     weight_decay: float = 0.01
@@ -63,35 +74,16 @@ class TrainConfig:
     sds_t_range: tuple[int, int] = (200, 950)
     sds_t_fraction: float = 0.5
     eval_every: int = 300
+    checkpoint_every: int = 50
     unet_channels: tuple[int, int] = (32, 64)
     text_width: int = 64
+    init: str | None = None
+    """A trained toy-layout folder to start from (VAE kept, UNet and text encoder fine-tuned)."""
     sources: list[str] = field(default_factory=list)
 
 
-@dataclass
-class FinetuneConfig:
-    """A fine-tune of a trained toy prior's UNet and text encoder (:func:`finetune_toy_prior`) on
-    fresh clips, with the ``focus`` motions over-sampled: ``focus_fraction`` of every batch."""
-
-    seed: int = 7
-    clips: int = 6000
-    """Fresh clips of the whole vocabulary (balanced)."""
-    focus: tuple[str, ...] = ("rotate",)
-    """Motion kinds (:class:`~.vocabulary.Motion` ``kind``) over-sampled."""
-    focus_clips: int = 3000
-    """Fresh clips of the focus motions alone."""
-    focus_fraction: float = 0.5
-    steps: int | None = None
-    minutes: float = 35.0
-    batch: int = 24
-    lr: float = 5e-4
-    weight_decay: float = 0.01
-    warmup: int = 50
-    prompt_dropout: float = 0.1
-    sds_t_range: tuple[int, int] = (200, 950)
-    sds_t_fraction: float = 0.5
-    eval_clips: int = 64
-    sources: list[str] = field(default_factory=list)
+_RUN_ONLY = ("minutes",)
+"""Config fields a resumed run may change (they bound this sitting, not the result)."""
 
 
 def _log_default(message: str) -> None:
@@ -235,15 +227,20 @@ def refine_decoder(vae, coverage: torch.Tensor, *, steps: int, batch: int, lr: f
         vae.eval()
 
 
-def save_model(folder: Path, vae, unet, text_encoder, scheduler, config: TrainConfig, report: dict) -> Path:
+def save_model(folder: Path, vae, unet, text_encoder, scheduler, config: TrainConfig, report: dict,
+               base: dict | None = None) -> Path:
     """Write the ModelScope layout (``model_index.json``, ``unet/``, ``vae/``, ``text_encoder/``,
-    ``tokenizer/``, ``scheduler/``) plus :data:`DEFAULTS_FILE`, atomically."""
+    ``tokenizer/``, ``scheduler/``) plus :data:`DEFAULTS_FILE`, atomically. ``base``: the training
+    record of the folder a fine-tune started from (kept under ``training.base``)."""
     from diffusers import __version__ as diffusers_version
 
     with atomic_dir(folder) as tmp:
-        unet.save_pretrained(tmp / "unet")
-        vae.save_pretrained(tmp / "vae")
-        text_encoder.save_pretrained(tmp / "text_encoder")
+        for name, model in (("unet", unet), ("vae", vae), ("text_encoder", text_encoder)):
+            model.save_pretrained(tmp / name)
+            config_path = tmp / name / "config.json"
+            data = json.loads(config_path.read_text())
+            if data.pop("_name_or_path", None) is not None:  # a path of this machine, for a loaded model
+                config_path.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
         save_tokenizer(tmp / "tokenizer")
         scheduler.save_pretrained(tmp / "scheduler")
         index = {
@@ -253,9 +250,11 @@ def save_model(folder: Path, vae, unet, text_encoder, scheduler, config: TrainCo
             "vae": ["diffusers", "AutoencoderKL"],
         }
         (tmp / "model_index.json").write_text(json.dumps(index, indent=2) + "\n")
-        record = dict(TOY_DEFAULTS, num_frames=config.num_frames, size=config.size,
-                      vocabulary=list(PROMPTS), held_out=list(HELD_OUT),
-                      training=dict(config=asdict(config), **report))
+        training = dict(config=asdict(config), **report)
+        if base:
+            training["base"] = base
+        record = dict(TOY_DEFAULTS, num_frames=config.num_frames, size=config.size, vocabulary=list(PROMPTS),
+                      held_out={style: list(names) for style, names in HELD_OUT.items()}, training=training)
         (tmp / DEFAULTS_FILE).write_text(json.dumps(record, indent=2) + "\n")
     return folder
 
@@ -277,76 +276,169 @@ preset's LA / ARAP weights times 1/16: the paper's λ balance ModelScope's SDS g
 3x fewer frames. Chosen from bench/toy_prior.py (README, "The toy prior")."""
 
 
-def train_toy_prior(out: str | Path, config: TrainConfig, log: Callable[[str], None] = _log_default) -> Path:
-    """Train the toy prior and write it to ``out`` (see module docstring). Returns the folder."""
-    out = Path(out)
-    torch.manual_seed(config.seed)
-    generator = torch.Generator().manual_seed(config.seed)
+def _motion_weights(config: TrainConfig) -> list[float]:
+    return [config.local_weight if motion.kind in LOCAL_KINDS else 1.0 for motion in MOTIONS]
+
+
+def _prepare_data(config: TrainConfig, vae, generator: torch.Generator, log) -> dict:
+    """The data stage (clips, and for a fresh run the VAE and its decoder's refinement): a dict of
+    the encoded clips, ``vae`` weights when trained here, and the generator's state after it."""
     folders = [Path(p) for p in config.sources]
     shapes, held_out = load_shapes(folders), load_shapes(folders, held_out=True)
-    log(f"sketches: {len(shapes)} for training, {len(held_out)} held out ({', '.join(s.name for s in held_out)})")
-
+    log(f"drawings: {len(shapes)} for training, {len(held_out)} held out ({', '.join(s.name for s in held_out)})")
     start = time.time()
-    coverage, labels = _clips_on_one_thread(shapes, config.train_clips, num_frames=config.num_frames, size=config.size,
-                                            generator=generator)
-    eval_coverage, eval_labels = _clips_on_one_thread(held_out or shapes, config.eval_clips, num_frames=config.num_frames,
-                                                      size=config.size, generator=generator, random_fraction=0.0)
+    clip = dict(num_frames=config.num_frames, size=config.size, generator=generator)
+    coverage, labels = _clips_on_one_thread(shapes, config.train_clips, weights=_motion_weights(config), **clip)
+    eval_coverage, eval_labels = _clips_on_one_thread(held_out or shapes, config.eval_clips, random_fraction=0.0, **clip)
     log(f"clips: {len(labels)} training, {len(eval_labels)} held out, in {time.time() - start:.0f} s")
-
-    vae, unet, text_encoder, scheduler = build_models(config)
-    start = time.time()
-    train_vae(vae, coverage, config, generator, log)
-    latents_mean, latents_std = encode_clips(vae, coverage)
-    vae.register_to_config(scaling_factor=float(1.0 / latents_mean.std()))
+    data: dict = {}
+    if config.init is None:
+        start = time.time()
+        train_vae(vae, coverage, config, generator, log)
+        latents_mean = encode_clips(vae, coverage)[0]
+        vae.register_to_config(scaling_factor=float(1.0 / latents_mean.std()))
+        before = reconstruction_error(vae, eval_coverage)
+        refine_decoder(vae, coverage, steps=config.decoder_steps, batch=config.decoder_batch, lr=config.decoder_lr,
+                       generator=generator, log=log)
+        data["decoder"] = dict(steps=config.decoder_steps, heldout_error_before=round(before, 4),
+                               heldout_error_after=round(reconstruction_error(vae, eval_coverage), 4))
+        data["vae"] = {name: value.clone() for name, value in vae.state_dict().items()}
+        data["scaling_factor"] = float(vae.config.scaling_factor)
+        log(f"vae: {time.time() - start:.0f} s, scaling_factor {vae.config.scaling_factor:.3f}, held-out reconstruction "
+            f"error {data['decoder']['heldout_error_before']} -> {data['decoder']['heldout_error_after']} after the refinement")
     scale = vae.config.scaling_factor
-    latents_mean, latents_std = latents_mean * scale, latents_std * scale
-    eval_latents = encode_clips(vae, eval_coverage)[0] * scale
-    before = reconstruction_error(vae, eval_coverage)
-    refine_decoder(vae, coverage, steps=config.decoder_steps, batch=config.decoder_batch, lr=config.decoder_lr,
-                   generator=generator, log=log)
-    decoder = dict(steps=config.decoder_steps, heldout_error_before=round(before, 4),
-                   heldout_error_after=round(reconstruction_error(vae, eval_coverage), 4))
-    log(f"vae: {time.time() - start:.0f} s, scaling_factor {scale:.3f}, held-out reconstruction error "
-        f"{decoder['heldout_error_before']} -> {decoder['heldout_error_after']} after the decoder's refinement")
+    mean, std = encode_clips(vae, coverage)
+    data.update(mean=mean * scale, std=std * scale, labels=labels, eval_latents=encode_clips(vae, eval_coverage)[0] * scale,
+                eval_labels=eval_labels, generator=generator.get_state())
+    return data
+
+
+def _models(config: TrainConfig):
+    """``(vae, unet, text_encoder, scheduler, base record)``: fresh (seeded) or loaded from ``config.init``
+    with the text encoder's embeddings grown to the vocabulary."""
+    torch.manual_seed(config.seed)
+    if config.init is None:
+        return (*build_models(config), None)
+    from ..pretrained import load_text_to_video
+
+    init = Path(config.init)
+    components = load_text_to_video(init, device="cpu")
+    record = json.loads((init / DEFAULTS_FILE).read_text())
+    if (int(record["num_frames"]), int(record["size"])) != (config.num_frames, config.size):
+        raise InputError(f"{init} was trained on {record['num_frames']} frames of {record['size']} px, not "
+                         f"{config.num_frames} of {config.size}")
+    extend_token_embeddings(components.text_encoder, len(word_level_vocab()[0]))
+    return components.vae, components.unet, components.text_encoder, components.scheduler, record.get("training")
+
+
+def _check_resumable(saved: str, config: TrainConfig) -> None:
+    """Refuse to resume a run under other settings (only :data:`_RUN_ONLY` fields may differ)."""
+    old, new = json.loads(saved), json.loads(config_json(config))
+    changed = [name for name in new if name not in _RUN_ONLY and old.get(name) != new[name]]
+    if changed:
+        raise InputError(f"the run was started with other settings ({', '.join(changed)}); resume it with the same ones")
+
+
+def train_toy_prior(out: str | Path, config: TrainConfig, log: Callable[[str], None] = _log_default, *,
+                    resume: bool = False, until_step: int | None = None) -> Path:
+    """Train the toy prior and write it to ``out`` (see module docstring). Returns the folder.
+
+    The run's state lives in :func:`~.state.state_dir` ``(out)``. ``resume``: continue the run
+    found there exactly (its data, weights, optimiser and RNG states; ``config`` must equal the
+    run's but for ``minutes``). ``until_step``: stop after that step (as ``config.minutes`` does),
+    the state saved, the model folder written.
+    """
+    out = Path(out)
+    state = state_dir(out)
+    checkpoint = None
+    if resume:
+        if not (state / "data.pt").is_file():
+            raise InputError(f"nothing to resume: {state} holds no run (start it without --resume)")
+        data = load_state(state / "data.pt")
+        _check_resumable(data["config"], config)
+        if (state / "checkpoint.pt").is_file():
+            checkpoint = load_state(state / "checkpoint.pt")
+            _check_resumable(checkpoint["config"], config)
+    vae, unet, text_encoder, scheduler, base = _models(config)
+    generator = torch.Generator().manual_seed(config.seed)
+    if not resume:
+        data = dict(_prepare_data(config, vae, generator, log), config=config_json(config))
+        save_state(state / "data.pt", data)
+    if "vae" in data:
+        vae.load_state_dict(data["vae"])
+        vae.register_to_config(scaling_factor=data["scaling_factor"])
+    vae.eval()
+    decoder = data.get("decoder") or {}
+    mean, std, labels = data["mean"], data["std"], data["labels"]
+    eval_latents, eval_labels = data["eval_latents"], data["eval_labels"]
 
     tokenizer = build_tokenizer()
     ids = tokenizer(list(PROMPTS) + [""], padding="max_length", max_length=MAX_TOKENS, return_tensors="pt").input_ids
     alphas = scheduler.alphas_cumprod.float()
     params = list(unet.parameters()) + list(text_encoder.parameters())
+    for p in params:
+        p.requires_grad_(True)
     optimizer = torch.optim.AdamW(params, lr=config.lr, weight_decay=config.weight_decay)
-    budget = config.steps if config.steps is not None else None
-    deadline = time.time() + 60.0 * config.minutes
-    report: dict = {}
-    step, start = 0, time.time()
+    step, report = 0, {}
+    generator.set_state(data["generator"])
+    if checkpoint is not None:
+        unet.load_state_dict(checkpoint["unet"])
+        text_encoder.load_state_dict(checkpoint["text_encoder"])
+        optimizer.load_state_dict(checkpoint["optimizer"])
+        generator.set_state(checkpoint["generator"])
+        torch.set_rng_state(checkpoint["torch_rng"])
+        step, report = int(checkpoint["step"]), json.loads(checkpoint["report"])
+        log(f"resumed at step {step} of {config.steps}")
+    earlier = float(report.get("minutes", 0.0))
+
+    def evaluate() -> dict:
+        unet.eval(), text_encoder.eval()
+        accuracy, per_prompt = classify_by_prompt(unet, text_encoder, tokenizer, scheduler, eval_latents, eval_labels,
+                                                  seed=config.seed)
+        unet.train(), text_encoder.train()
+        log(f"step {step}: held-out denoising-classification accuracy {accuracy:.3f} ("
+            + ", ".join(f"{prompt} {value:.2f}" for prompt, value in per_prompt.items()) + ")")
+        return dict(heldout_accuracy=accuracy, heldout_accuracy_per_prompt=per_prompt)
+
+    def save_checkpoint() -> None:
+        save_state(state / "checkpoint.pt", dict(
+            step=step, unet=unet.state_dict(), text_encoder=text_encoder.state_dict(), optimizer=optimizer.state_dict(),
+            generator=generator.get_state(), torch_rng=torch.get_rng_state(), config=config_json(config),
+            report=json.dumps(dict(report, minutes=minutes()))))
+
+    def minutes() -> float:
+        return round(earlier + (time.time() - start) / 60, 1)
+
+    deadline = None if config.minutes is None else time.time() + 60.0 * config.minutes
+    start, start_step = time.time(), step
+    stop = config.steps if until_step is None else min(config.steps, until_step)
     unet.train(), text_encoder.train()
-    while (step < budget) if budget is not None else (time.time() < deadline):
-        # schedule: warm-up, then cosine over the step budget (or the time budget)
-        progress = step / budget if budget is not None else (time.time() - start) / (60.0 * config.minutes)
-        lr = config.lr * min(1.0, (step + 1) / config.warmup) * 0.5 * (1 + math.cos(math.pi * min(progress, 1.0)))
+    while step < stop and (deadline is None or time.time() < deadline):
+        lr = config.lr * min(1.0, (step + 1) / config.warmup) * 0.5 * (1 + math.cos(math.pi * step / config.steps))
         for group in optimizer.param_groups:
             group["lr"] = lr
-        # batch of clips, then the loss (prompts, timesteps, noise drawn inside), backward, clip, step
         index = torch.randint(labels.shape[0], (config.batch,), generator=generator)
-        loss = denoising_loss(unet, text_encoder, ids, alphas, latents_mean[index], latents_std[index], labels[index], config, generator)
+        loss = denoising_loss(unet, text_encoder, ids, alphas, mean[index], std[index], labels[index], config, generator)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(params, 1.0)
         optimizer.step()
         optimizer.zero_grad(set_to_none=True)
         step += 1
         if step % 50 == 0:
-            log(f"step {step}: loss {loss.item():.4f} lr {lr:.2e} ({(time.time() - start) / step:.2f} s/step)")
-        if step % config.eval_every == 0:
-            unet.eval(), text_encoder.eval()
-            accuracy = classify_clips(unet, text_encoder, tokenizer, scheduler, eval_latents, eval_labels, seed=config.seed)
-            unet.train(), text_encoder.train()
-            report = dict(steps=step, minutes=round((time.time() - start) / 60, 1), heldout_accuracy=accuracy, decoder=decoder)
-            log(f"step {step}: held-out denoising-classification accuracy {accuracy:.3f}")
-            save_model(out, vae, unet, text_encoder, scheduler, config, report)
+            log(f"step {step}: loss {loss.item():.4f} lr {lr:.2e} ({(time.time() - start) / (step - start_step):.2f} s/step)")
+        if step % config.eval_every == 0 and step < config.steps:
+            report = dict(steps=step, minutes=minutes(), decoder=decoder, **evaluate())
+            save_model(out, vae, unet, text_encoder, scheduler, config, report, base)
+        if step % config.checkpoint_every == 0:
+            save_checkpoint()
     unet.eval(), text_encoder.eval()
-    accuracy = classify_clips(unet, text_encoder, tokenizer, scheduler, eval_latents, eval_labels, seed=config.seed)
-    report = dict(steps=step, minutes=round((time.time() - start) / 60, 1), heldout_accuracy=accuracy, decoder=decoder)
-    log(f"done: {step} steps, held-out accuracy {accuracy:.3f}")
-    return save_model(out, vae, unet, text_encoder, scheduler, config, report)
+    report = dict(steps=step, minutes=minutes(), decoder=decoder, **evaluate())
+    save_checkpoint()
+    if step < config.steps:
+        log(f"stopped at step {step} of {config.steps}; continue with --resume")
+    else:
+        log(f"done: {step} steps, held-out accuracy {report['heldout_accuracy']:.3f}")
+    return save_model(out, vae, unet, text_encoder, scheduler, config, report, base)
 
 
 def refine_toy_decoder(source: str | Path, out: str | Path, *, sources: list[str], steps: int = 3000, clips: int = 2000,
@@ -376,77 +468,6 @@ def refine_toy_decoder(source: str | Path, out: str | Path, *, sources: list[str
     record.setdefault("training", {})["decoder"] = dict(steps=steps, clips=clips, seed=seed, heldout_error_before=round(before, 4),
                                                         heldout_error_after=round(after, 4))
     return _write_derived(source, out, {"vae": vae}, record)
-
-
-def finetune_toy_prior(source: str | Path, out: str | Path, config: FinetuneConfig,
-                       log: Callable[[str], None] = _log_default) -> Path:
-    """Fine-tune the UNet and text encoder of the trained toy-layout folder ``source`` and write the
-    folder to ``out`` (may equal ``source``; atomically). The loop is :func:`train_toy_prior`'s on
-    fresh clips: warm-up then cosine over ``config.steps`` (or ``config.minutes``), AdamW, the same
-    :func:`denoising_loss`; ``config.focus_fraction`` of every batch comes from clips of the
-    ``config.focus`` motions. Why: the shipped run's spins were learned as a classifier (its
-    prediction for "clockwise" and "counterclockwise" differed by ~1 %, against ~15 % for left and
-    right), enough for SDS's gradient sign but not to sample a spin (``--method video``). The VAE
-    is untouched, so every latent stays the same. The record (:data:`DEFAULTS_FILE`) gets
-    ``training.finetune``: the config, steps, minutes and the held-out denoising-classification
-    accuracy before and after. Returns the folder."""
-    from ..pretrained import load_text_to_video
-
-    source, out = Path(source), Path(out)
-    record = json.loads((source / DEFAULTS_FILE).read_text())
-    num_frames, size = int(record["num_frames"]), int(record["size"])
-    torch.manual_seed(config.seed)
-    generator = torch.Generator().manual_seed(config.seed)
-    folders = [Path(p) for p in config.sources]
-    shapes, held_out = load_shapes(folders), load_shapes(folders, held_out=True)
-    focus = [motion for motion in MOTIONS if motion.kind in config.focus]
-    clip = dict(num_frames=num_frames, size=size, generator=generator)
-    coverage, labels = _clips_on_one_thread(shapes, config.clips, **clip)
-    focus_coverage, focus_labels = _clips_on_one_thread(shapes, config.focus_clips, motions=focus, **clip)
-    focus_labels = torch.tensor([MOTIONS.index(focus[int(label)]) for label in focus_labels])
-    eval_coverage, eval_labels = _clips_on_one_thread(held_out or shapes, config.eval_clips, random_fraction=0.0, **clip)
-    components = load_text_to_video(source, device="cpu")
-    vae, unet, text_encoder, tokenizer, scheduler = (components.vae, components.unet, components.text_encoder,
-                                                     components.tokenizer, components.scheduler)
-    scale = vae.config.scaling_factor
-    (mean, std), (focus_mean, focus_std) = encode_clips(vae, coverage), encode_clips(vae, focus_coverage)
-    mean, std, labels = torch.cat([mean, focus_mean]) * scale, torch.cat([std, focus_std]) * scale, torch.cat([labels, focus_labels])
-    eval_latents = encode_clips(vae, eval_coverage)[0] * scale
-    unet.eval(), text_encoder.eval()
-    before = classify_clips(unet, text_encoder, tokenizer, scheduler, eval_latents, eval_labels, seed=config.seed)
-    log(f"{len(labels)} clips ({config.focus_clips} of {', '.join(config.focus)}); held-out accuracy {before:.3f}")
-
-    ids = tokenizer(list(PROMPTS) + [""], padding="max_length", max_length=MAX_TOKENS, return_tensors="pt").input_ids
-    alphas = scheduler.alphas_cumprod.float()
-    params = list(unet.parameters()) + list(text_encoder.parameters())
-    for p in params:
-        p.requires_grad_(True)
-    optimizer = torch.optim.AdamW(params, lr=config.lr, weight_decay=config.weight_decay)
-    budget, deadline = config.steps, time.time() + 60.0 * config.minutes
-    focused = int(round(config.batch * config.focus_fraction))
-    step, start = 0, time.time()
-    unet.train(), text_encoder.train()
-    while (step < budget) if budget is not None else (time.time() < deadline):
-        progress = step / budget if budget is not None else (time.time() - start) / (60.0 * config.minutes)
-        lr = config.lr * min(1.0, (step + 1) / config.warmup) * 0.5 * (1 + math.cos(math.pi * min(progress, 1.0)))
-        for group in optimizer.param_groups:
-            group["lr"] = lr
-        index = torch.cat([torch.randint(len(coverage), (config.batch - focused,), generator=generator),
-                           len(coverage) + torch.randint(len(focus_coverage), (focused,), generator=generator)])
-        loss = denoising_loss(unet, text_encoder, ids, alphas, mean[index], std[index], labels[index], config, generator)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(params, 1.0)
-        optimizer.step()
-        optimizer.zero_grad(set_to_none=True)
-        step += 1
-        if step % 50 == 0:
-            log(f"step {step}: loss {loss.item():.4f} lr {lr:.2e} ({(time.time() - start) / step:.2f} s/step)")
-    unet.eval(), text_encoder.eval()
-    after = classify_clips(unet, text_encoder, tokenizer, scheduler, eval_latents, eval_labels, seed=config.seed)
-    log(f"done: {step} steps, held-out accuracy {before:.3f} -> {after:.3f}")
-    record.setdefault("training", {})["finetune"] = dict(config=asdict(config), steps=step, minutes=round((time.time() - start) / 60, 1),
-                                                         heldout_accuracy_before=before, heldout_accuracy_after=after)
-    return _write_derived(source, out, {"unet": unet, "text_encoder": text_encoder}, record)
 
 
 def _write_derived(source: Path, out: Path, models: dict, record: dict) -> Path:

@@ -1,7 +1,9 @@
 """What the toy prior can be asked: its motions, their prompts and its word-level tokenizer.
 
-The toy prior knows whole-drawing motions only. Each motion is one prompt of two words; the
-tokenizer turns each known word into ONE token (CLIP's BPE format, with merges that build whole
+The toy prior knows eight whole-drawing motions (moving, spinning, growing, shrinking) and, since
+its second edition, four local ones defined over the drawing's box (swaying, waving, flapping,
+bouncing: :mod:`sketchmotion.geometry.deformations`). Each motion is one prompt of one or two
+words; the tokenizer turns each known word into ONE token (CLIP's BPE format, with merges that build whole
 words), so the text encoder sees ``<bos> moving left <eos> <pad> ...`` instead of a dozen
 byte tokens: the conditioning a 1 M-parameter UNet can learn on a CPU (see FACTS: byte-level
 tokens with CLIP's small embedding init left tiny prompts indistinguishable).
@@ -24,7 +26,8 @@ class Motion:
     """One motion of the vocabulary.
 
     ``kind``: ``translate`` (``direction`` a unit (x, y) vector, y down), ``rotate`` (``sign`` +1 =
-    clockwise on screen, since y points down) or ``scale`` (``sign`` +1 = growing).
+    clockwise on screen, since y points down), ``scale`` (``sign`` +1 = growing), or one of the
+    local kinds ``sway``, ``wave``, ``flap``, ``bounce`` (:data:`~sketchmotion.geometry.deformations.LOCAL_KINDS`).
     """
 
     prompt: str
@@ -42,12 +45,30 @@ MOTIONS: tuple[Motion, ...] = (
     Motion("spinning counterclockwise", "rotate", sign=-1),
     Motion("growing", "scale", sign=1),
     Motion("shrinking", "scale", sign=-1),
+    Motion("swaying", "sway"),
+    Motion("waving", "wave"),
+    Motion("flapping", "flap"),
+    Motion("bouncing", "bounce"),
 )
-"""The toy prior's vocabulary, in class order (index = class id in training and checks)."""
+"""The toy prior's vocabulary, in class order (index = class id in training and checks): the first
+edition's eight whole-drawing motions keep their ids 0-7."""
 
 PROMPTS: tuple[str, ...] = tuple(motion.prompt for motion in MOTIONS)
-WORDS: tuple[str, ...] = tuple(dict.fromkeys(word for prompt in PROMPTS for word in prompt.split()))
+FIRST_EDITION_PROMPTS: tuple[str, ...] = PROMPTS[:8]
+"""The prompts of the first toy prior (whole-drawing motions only)."""
+LOCAL_PROMPTS: tuple[str, ...] = PROMPTS[8:]
+"""The prompts of the local motions."""
+
+
+def _words(prompts) -> tuple[str, ...]:
+    return tuple(dict.fromkeys(word for prompt in prompts for word in prompt.split()))
+
+
+WORDS: tuple[str, ...] = _words(PROMPTS)
 """Every word the toy prior was trained on."""
+_WORD_GROUPS = (_words(FIRST_EDITION_PROMPTS), tuple(w for w in WORDS if w not in _words(FIRST_EDITION_PROMPTS)))
+"""Words in the order their tokens were added: the first edition's keep their ids (so its trained
+embeddings stay valid), the second edition's follow."""
 
 _SPECIAL = ("<|startoftext|>", "<|endoftext|>")
 _ALPHABET = "abcdefghijklmnopqrstuvwxyz"
@@ -74,8 +95,10 @@ def word_level_vocab() -> tuple[dict[str, int], list[tuple[str, str]]]:
 
     Single letters (with and without CLIP's ``</w>`` end-of-word mark) keep any other word
     tokenizable; each known word gets the chain of merges that builds it from its first letter
-    on. Longer words' chains rank first so that a word containing another (``counterclockwise``
-    / ``clockwise``) is never cut by the shorter one's merges (checked by :func:`build_tokenizer`).
+    on. Words come in the groups of :data:`_WORD_GROUPS` (the first edition's first, so that its
+    token ids do not move); within a group longer words' chains rank first so that a word
+    containing another (``counterclockwise`` / ``clockwise``, ``swaying`` / ``waving``) is never
+    cut by the shorter one's merges (checked by :func:`build_tokenizer`).
     """
     vocab: dict[str, int] = {token: index for index, token in enumerate(_SPECIAL)}
     for letter in _ALPHABET:
@@ -83,7 +106,7 @@ def word_level_vocab() -> tuple[dict[str, int], list[tuple[str, str]]]:
     for letter in _ALPHABET:
         vocab.setdefault(letter + "</w>", len(vocab))
     merges: list[tuple[str, str]] = []
-    for word in sorted(WORDS, key=len, reverse=True):
+    for word in [w for group in _WORD_GROUPS for w in sorted(group, key=len, reverse=True)]:
         symbols = list(word[:-1]) + [word[-1] + "</w>"]
         built = symbols[0]
         for symbol in symbols[1:]:
