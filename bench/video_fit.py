@@ -28,7 +28,11 @@ sys.path.insert(0, str(ROOT))
 from toy_prior import HEADER, run_one, summarise, table_row  # noqa: E402
 
 from sketchmotion.pretrained import TOY_MODEL, load_text_to_video  # noqa: E402
+from sketchmotion.geometry.deformations import LOCAL_KINDS  # noqa: E402
 from sketchmotion.toy_prior.vocabulary import MOTIONS  # noqa: E402
+
+WHOLE = [motion for motion in MOTIONS if motion.kind not in LOCAL_KINDS]
+"""The whole-drawing prompts this bench scores by sign (bench/toy_prior.py judges every prompt)."""
 
 
 def main() -> None:
@@ -58,7 +62,7 @@ def main() -> None:
                               {**settings, **({"optim.steps": int(steps)} if steps else {})}))
     for name, settings in grids:
         rows = [run_one(components, sketch, motion, seed, settings)
-                for sketch in sketches for motion in MOTIONS for seed in range(args.seeds)]
+                for sketch in sketches for motion in WHOLE for seed in range(args.seeds)]
         print(table_row(name, summarise(rows)), flush=True)
 
 

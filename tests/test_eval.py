@@ -30,9 +30,10 @@ from sketchmotion.evaluation.evaluate import aggregate, evaluate, read_manifest,
 from sketchmotion.pretrained import load_clip, load_xclip
 from sketchmotion.svg.sketch import Sketch
 from sketchmotion.testing import make_tiny_clip, make_tiny_text_to_video, make_tiny_xclip
+from sketchmotion.toy_prior.vocabulary import PROMPTS
 
 PROMPT = "a wave rolls to the right"
-MOTION_KEYS = {"length_change", "swept_area", "arap_energy", "jitter", "motion_magnitude", "per_frame"}
+MOTION_KEYS = {"length_change", "swept_area", "arap_energy", "jitter", "motion_magnitude", "per_frame", "vocabulary"}
 SVG = (
     '<svg xmlns="http://www.w3.org/2000/svg" width="100" height="100" viewBox="0 0 100 100">'
     '<path d="M 10 {y} C 30 {y2} 60 {y2} 90 {y}" stroke="black" fill="none" stroke-width="4"/>'
@@ -225,6 +226,9 @@ def test_eval_without_weights_still_reports_motion(tmp_path, monkeypatch, run_fo
     assert "not available offline" in data["skipped"]["text_to_video_alignment"]
     assert "nobody/no-such-clip" in data["skipped"]["sketch_to_video_consistency"]
     assert set(data["motion"]) == MOTION_KEYS and data["motion"]["motion_magnitude"] > 0
+    vocabulary = data["motion"]["vocabulary"]  # the model-free judge's reading (issue 27)
+    assert set(vocabulary["scores"]) == set(PROMPTS) and vocabulary["best"] in PROMPTS
+    assert vocabulary["scores"][vocabulary["best"]] == max(vocabulary["scores"].values())
     assert data["models"]["xclip"] == {**data["models"]["xclip"], "model": "nobody/no-such-xclip", "loaded": False}
     assert "skipped" in result.stdout
 

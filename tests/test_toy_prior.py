@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 from sketchmotion import Animation
 from sketchmotion.evaluation.global_motion import global_motion
 from sketchmotion.pretrained import TOY_MODEL, TOY_MODEL_DIR, load_text_to_video, model_defaults
-from sketchmotion.toy_prior.data import HELD_OUT
+from sketchmotion.toy_prior.data import HELD_OUT_NAMES
 from sketchmotion_cli.app import app
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,7 +35,7 @@ def test_toy_prior_is_small_safetensors_in_the_modelscope_layout():
     assert sum(p.stat().st_size for p in files) <= 20 * 2**20
     assert {p.parent.name for p in files if p.suffix == ".safetensors"} == {"unet", "vae", "text_encoder"}
     record = model_defaults(TOY_MODEL_DIR)
-    assert record["num_frames"] == 8 and record["size"] == 64 and "horse.svg" in record["held_out"]
+    assert record["num_frames"] == 8 and record["size"] == 64 and "horse.svg" in record["held_out"]["sketch"]
     assert "moving left" in record["vocabulary"]
 
 
@@ -44,7 +44,7 @@ def test_toy_prior_classifies_held_out_clips(toy):
     from sketchmotion.toy_prior.data import load_shapes, make_clips
 
     shapes = load_shapes([ROOT / "examples"], held_out=True)
-    assert {s.name for s in shapes} == {"horse.svg", "wine_glass.svg"} and set(HELD_OUT) >= {s.name for s in shapes}
+    assert {s.name for s in shapes} == {"horse.svg", "wine_glass.svg", "kite_and_ball.svg"} and HELD_OUT_NAMES >= {s.name for s in shapes}
     coverage, labels = make_clips(shapes, 32, num_frames=8, size=64, generator=torch.Generator().manual_seed(7), random_fraction=0.0)
     latents = encode_clips(toy.vae, coverage)[0] * toy.vae.config.scaling_factor
     accuracy = classify_clips(toy.unet, toy.text_encoder, toy.tokenizer, toy.scheduler, latents, labels, seed=7)

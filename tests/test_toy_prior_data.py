@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from sketchmotion.evaluation.global_motion import global_motion
+from sketchmotion.geometry.deformations import WHOLE_KINDS
 from sketchmotion.toy_prior.data import motion_affines, random_sketch, render_clip, clip_points
 from sketchmotion.toy_prior.vocabulary import MOTIONS, PROMPTS, WORDS, build_tokenizer, motion_of, unknown_words
 
@@ -18,9 +19,28 @@ def test_every_vocabulary_word_is_one_token_and_prompts_differ():
     assert len(set(ids)) == len(PROMPTS)
     for word in WORDS:
         assert len(tokenizer(word, add_special_tokens=False).input_ids) == 1
-    # counterclockwise is not cut by clockwise's merges
+    # counterclockwise is not cut by clockwise's merges, nor swaying by waving's
     assert tokenizer("spinning counterclockwise").input_ids != tokenizer("spinning clockwise").input_ids
     assert len(tokenizer("spinning counterclockwise").input_ids) == 4
+    assert len(tokenizer("swaying").input_ids) == 3
+
+
+def test_the_first_editions_tokens_keep_their_ids():
+    """The shipped first-edition tokenizer's words map to the same ids in the grown one, so a fine-tune
+    from it keeps every trained embedding row (the new words' rows are appended)."""
+    from transformers import CLIPTokenizer
+
+    from sketchmotion.testing import toy_model_path
+    from sketchmotion.toy_prior.vocabulary import FIRST_EDITION_PROMPTS, word_level_vocab
+
+    shipped = json.loads((toy_model_path() / "tokenizer" / "vocab.json").read_text())
+    grown = word_level_vocab()[0]
+    first = CLIPTokenizer.from_pretrained(toy_model_path() / "tokenizer")
+    if len(shipped) < len(grown):  # the shipped prior is still the first edition
+        assert all(grown[token] == index for token, index in shipped.items())
+        assert [first(p).input_ids for p in FIRST_EDITION_PROMPTS] == [build_tokenizer()(p).input_ids for p in FIRST_EDITION_PROMPTS]
+    else:
+        assert shipped == grown
 
 
 def test_unknown_words_and_motion_lookup():
@@ -30,7 +50,7 @@ def test_unknown_words_and_motion_lookup():
     assert motion_of("a galloping horse") is None
 
 
-@pytest.mark.parametrize("motion", MOTIONS, ids=lambda m: m.prompt)
+@pytest.mark.parametrize("motion", [m for m in MOTIONS if m.kind in WHOLE_KINDS], ids=lambda m: m.prompt)
 def test_motion_affines_move_points_the_named_way(motion):
     generator = torch.Generator().manual_seed(0)
     shape = random_sketch(generator)
@@ -193,3 +213,65 @@ def test_toy_prior_commands_refuse_a_folder_that_is_not_a_toy_prior(tmp_path, ca
         assert main([command, str(tmp_path / "x"), "--from", str(tmp_path / "missing")]) == 2
         assert "is not a toy-prior folder" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def _tiny_config(**changes):
+    from sketchmotion.toy_prior.train import TrainConfig
+
+    settings = dict(train_clips=8, eval_clips=4, vae_steps=2, vae_batch=2, decoder_steps=2, decoder_batch=2, steps=4, batch=2,
+                    eval_every=1000, checkpoint_every=1, unet_channels=(8, 16), text_width=16,
+                    sources=[str(Path(__file__).resolve().parents[1] / "examples")])
+    return TrainConfig(**{**settings, **changes})
+
+
+@pytest.mark.slow  # three tiny runs, ~30 s on 2 idle cores: make test-slow
+def test_a_stopped_run_resumes_exactly(tmp_path):
+    """Stopped after 2 of 4 steps and resumed, a run ends with the weights of one that never stopped
+    (seeded data, weights, optimiser and RNG states from OUT.state/)."""
+    from sketchmotion.errors import InputError
+    from sketchmotion.pretrained import model_defaults
+    from sketchmotion.toy_prior.state import state_dir
+    from sketchmotion.toy_prior.train import train_toy_prior
+
+    quiet = lambda message: None  # noqa: E731
+    straight = train_toy_prior(tmp_path / "straight", _tiny_config(), log=quiet)
+    stopped = train_toy_prior(tmp_path / "stopped", _tiny_config(), log=quiet, until_step=2)
+    assert model_defaults(stopped)["training"]["steps"] == 2 and (state_dir(stopped) / "checkpoint.pt").is_file()
+    with pytest.raises(InputError, match="other settings"):
+        train_toy_prior(stopped, _tiny_config(lr=1e-4), log=quiet, resume=True)
+    resumed = train_toy_prior(stopped, _tiny_config(minutes=30.0), log=quiet, resume=True)  # minutes may change
+    assert model_defaults(resumed)["training"]["steps"] == 4
+    for part in ("unet/diffusion_pytorch_model.safetensors", "text_encoder/model.safetensors"):
+        assert (straight / part).read_bytes() == (resumed / part).read_bytes(), part
+    with pytest.raises(InputError, match="nothing to resume"):
+        train_toy_prior(tmp_path / "never", _tiny_config(), log=quiet, resume=True)
+
+
+def test_run_state_loads_without_unpickling(tmp_path):
+    from sketchmotion.errors import InputError
+    from sketchmotion.toy_prior.state import load_state, save_state
+
+    save_state(tmp_path / "ok.pt", {"step": 3, "weights": torch.ones(2), "config": "{}"})
+    assert load_state(tmp_path / "ok.pt")["step"] == 3
+    torch.save({"evil": Path("x")}, tmp_path / "bad.pt")  # an object weights_only refuses
+    with pytest.raises(InputError, match="cannot read"):
+        load_state(tmp_path / "bad.pt")
+
+
+def test_a_fine_tune_grows_the_text_encoder_and_keeps_its_trained_rows():
+    from transformers import CLIPTextModel
+
+    from sketchmotion.testing import toy_model_path
+    from sketchmotion.toy_prior.state import extend_token_embeddings
+    from sketchmotion.toy_prior.vocabulary import word_level_vocab
+
+    encoder = CLIPTextModel.from_pretrained(toy_model_path() / "text_encoder")
+    old = encoder.get_input_embeddings().weight.detach().clone()
+    size = len(word_level_vocab()[0])
+    torch.manual_seed(0)
+    added = extend_token_embeddings(encoder, size)
+    weight = encoder.get_input_embeddings().weight.detach()
+    assert weight.shape[0] == size and added == size - old.shape[0] and encoder.config.vocab_size == size
+    assert torch.equal(weight[: old.shape[0]], old)
+    if added >= 10:
+        assert 0.7 < float(weight[old.shape[0]:].std()) < 1.3  # std 1.0, as a fresh toy encoder's (FACTS)

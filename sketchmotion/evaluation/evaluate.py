@@ -8,7 +8,9 @@ of sketch-to-video consistency is the input sketch rendered the same way.
 
 Scores (see :mod:`.clip_metrics` for exactly what is computed): ``sketch_to_video_consistency``
 (CLIP), ``text_to_video_alignment`` (X-CLIP), both cosine similarities in [−1, 1], and ``motion``
-(:func:`~.motion_metrics.motion_metrics`, needs the control points, so sketchmotion animations only).
+(:func:`~.motion_metrics.motion_metrics`, needs the control points, so sketchmotion animations only;
+with ``motion.vocabulary``, the model-free judge's reading of the motion,
+:func:`~.motion_judge.judge_motion`: ``{"best": prompt, "scores": {prompt: score}}``).
 A metric that cannot be computed is ``None`` and its reason is under ``skipped`` — missing weights
 (:class:`~sketchmotion.errors.ModelNotFoundError`), no prompt, or a video without control points.
 Never a silent zero.
@@ -35,6 +37,7 @@ from ..pretrained import DEFAULT_CLIP, DEFAULT_XCLIP, EvalModel, library_version
 from ..runs.folder import RunFolder
 from ..video_io import VIDEO_SUFFIXES, is_video, read_video_frames
 from .clip_metrics import EVAL_SIZE, XCLIP_FRAMES, eval_frames, sample_frame_indices
+from .motion_judge import judge_motion
 from .motion_metrics import MOTION_METRIC_KEYS, motion_metrics, object_motion_metrics
 from .records import ALIGNMENT, CONSISTENCY, MOTION, Evaluation, FrameSample, ManifestEntry, read_manifest, to_json, table_metrics
 
@@ -254,6 +257,7 @@ def score(item: EvalInput, models: EvalModels) -> Evaluation:
             skipped[ALIGNMENT] = f"X-CLIP model not available: {exc}"
     if item.animation is not None:
         motion: dict[str, Any] | None = motion_metrics(item.animation)
+        motion["vocabulary"] = judge_motion(item.animation.points, canvas_size=item.animation.sketch.canvas_size)
         per_object = object_motion_metrics(item.animation)
         if per_object:
             motion["objects"] = per_object
