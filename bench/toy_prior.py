@@ -12,7 +12,7 @@ held-out drawings of every style (8 per prompt).
 one per style by default, :data:`DRAWINGS`) x prompt x seed at the toy's own defaults (what
 ``animate --model toy [--method video]`` does). A run is read by the model-free judge
 (:func:`sketchmotion.evaluation.judge_motion`, from the control points alone): *correct* when its
-best-scoring prompt is the prompted one. Whole-drawing prompts also report the old criterion
+best-scoring prompt is the prompted one and its score reaches the detector's threshold. Whole-drawing prompts also report the old criterion
 (:func:`correct`: the sign of the motion from the first frame to the last) and its size (at least
 10 % of the canvas or 15 degrees). Reported per method: accuracy per prompt and per style, and the
 median and worst seconds per run.
@@ -92,7 +92,8 @@ def run_one(components, sketch: Path, motion, seed: int, settings: dict) -> dict
     big = (motion.kind == "translate" and along >= 0.1 * 256) or (motion.kind == "rotate" and along >= 15.0) \
         or (motion.kind == "scale" and abs(math.log(max(last["scale"], 1e-6))) >= math.log(1.05) and ok)
     return dict(sketch=sketch.stem, style=style_of(sketch), prompt=motion.prompt, seed=seed, ok=ok, along=along,
-                seconds=seconds, judged=verdict["best"], judged_ok=verdict["best"] == motion.prompt,
+                seconds=seconds, judged=verdict["best"],
+                judged_ok=verdict["best"] == motion.prompt and verdict["scores"][motion.prompt] >= 1.0,
                 own_score=verdict["scores"][motion.prompt], big=bool(big), **last,
                 **{k: metrics[k] for k in ("length_change", "arap_energy", "jitter") if k in metrics})
 

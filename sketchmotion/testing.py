@@ -379,22 +379,30 @@ def toy_model_path() -> Path:
 
 
 def _train_config(args: argparse.Namespace, **defaults: Any):
-    """The run's :class:`~.toy_prior.train.TrainConfig`: ``defaults`` under the options given."""
-    from .toy_prior.train import TrainConfig
+    """The run's :class:`~.toy_prior.train.TrainConfig`: ``defaults`` under the options given; with
+    ``--resume``, the stopped run's own config under the options given (``--minutes`` may change;
+    another difference is refused by the run)."""
+    from dataclasses import replace
 
-    sources = args.sources or [str(folder) for folder in _default_toy_sources()]
+    from .toy_prior.train import TrainConfig, saved_config
+
     if args.threads:
         torch.set_num_threads(args.threads)
     given = {name: getattr(args, name) for name in ("steps", "lr", "warmup", "local_weight", "eval_every", "eval_clips", "batch", "checkpoint_every") if getattr(args, name) is not None}
     if args.clips is not None:
         given["train_clips"] = args.clips
+    if args.sources:
+        given["sources"] = list(args.sources)
+    if args.resume:
+        return replace(saved_config(args.directory), minutes=args.minutes, **given)
+    sources = [str(folder) for folder in _default_toy_sources()]
     return TrainConfig(seed=args.seed, minutes=args.minutes, sources=sources, **{**defaults, **given})
 
 
 def _train_toy_prior(args: argparse.Namespace) -> Path:
     from .toy_prior.train import train_toy_prior
 
-    init = {} if args.init is None else {"init": str(_toy_folder(args.init))}
+    init = {} if args.init is None or args.resume else {"init": str(_toy_folder(args.init))}
     return train_toy_prior(args.directory, _train_config(args, **init), resume=args.resume, until_step=args.until_step)
 
 
@@ -411,7 +419,8 @@ def _refine_toy_decoder(args: argparse.Namespace) -> Path:
 def _finetune_toy_prior(args: argparse.Namespace) -> Path:
     from .toy_prior.train import train_toy_prior
 
-    config = _train_config(args, init=str(_toy_folder(args.source)), **FINETUNE_DEFAULTS)
+    init = {} if args.resume else {"init": str(_toy_folder(args.source))}
+    config = _train_config(args, **init, **FINETUNE_DEFAULTS)
     return train_toy_prior(args.directory, config, resume=args.resume, until_step=args.until_step)
 
 
@@ -455,7 +464,8 @@ def _training_options(command: argparse.ArgumentParser, *, steps: int, lr: float
     command.add_argument("--steps", type=int, default=None, help=f"steps of the UNet stage, the schedule's length (default {steps})")
     command.add_argument("--minutes", type=float, default=None, help="stop after this many minutes, resumable (default: no limit)")
     command.add_argument("--until-step", type=int, default=None, help="stop after this step, resumable")
-    command.add_argument("--resume", action="store_true", help="continue the stopped run of DIR exactly (same options)")
+    command.add_argument("--resume", action="store_true",
+                         help="continue the stopped run of DIR exactly, with its own settings (only --minutes may change)")
     command.add_argument("--clips", type=int, default=None, help="training clips (default 10000)")
     command.add_argument("--lr", type=float, default=None, help=f"peak learning rate (default {lr:g})")
     command.add_argument("--warmup", type=int, default=None, help="warm-up steps")

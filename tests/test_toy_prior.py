@@ -103,6 +103,21 @@ def test_swapped_guidance_halves_move_the_wrong_way(tmp_path, monkeypatch, runs)
     assert swapped["dx"] < 0.25 * _motion(runs["moving right"][0])["dx"], swapped
 
 
+@pytest.mark.parametrize("prompt, method", [("swaying", "sds"), ("bouncing", "video")])
+def test_local_prompts_are_in_the_vocabulary_and_run_with_either_method(tmp_path, prompt, method):
+    """The public API of issue 27 (``animate SKETCH "swaying" --model toy``, also ``--method video``), a
+    few steps: the prompt is known (no warning) and the run writes its GIF and a judged motion."""
+    from sketchmotion.evaluation import judge_motion
+
+    out = tmp_path / "out.gif"
+    result = CliRunner().invoke(app, ["animate", str(HORSE), prompt, "--model", "toy", "--method", method, "--steps", "3",
+                                      "--run-dir", str(tmp_path / "run"), "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "outside its vocabulary" not in result.output and out.is_file()
+    verdict = judge_motion(Animation.load(tmp_path / "run" / "animation.npz").points)
+    assert prompt in verdict["scores"] and verdict["best"] in verdict["scores"]
+
+
 def test_words_outside_the_vocabulary_warn_once_and_still_run(tmp_path):
     result = CliRunner().invoke(app, ["animate", str(HORSE), "a horse moving right", "--model", "toy", "--steps", "2",
                                       "--run-dir", str(tmp_path / "run")])

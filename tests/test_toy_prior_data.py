@@ -275,3 +275,12 @@ def test_a_fine_tune_grows_the_text_encoder_and_keeps_its_trained_rows():
     assert torch.equal(weight[: old.shape[0]], old)
     if added >= 10:
         assert 0.7 < float(weight[old.shape[0]:].std()) < 1.3  # std 1.0, as a fresh toy encoder's (FACTS)
+
+
+def test_resume_without_a_run_is_a_one_line_error(tmp_path, capsys):
+    from sketchmotion.testing import main
+
+    for command in ("train-toy-prior", "finetune-toy-prior"):
+        assert main([command, str(tmp_path / "toy"), "--resume"]) == 2
+        assert "nothing to resume" in capsys.readouterr().err
+    assert not (tmp_path / "toy").exists()

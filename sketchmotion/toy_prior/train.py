@@ -234,7 +234,9 @@ def save_model(folder: Path, vae, unet, text_encoder, scheduler, config: TrainCo
     record of the folder a fine-tune started from (kept under ``training.base``)."""
     from diffusers import __version__ as diffusers_version
 
-    with atomic_dir(folder) as tmp:
+    from ..pretrained import quiet_progress_bars
+
+    with quiet_progress_bars(), atomic_dir(folder) as tmp:
         for name, model in (("unet", unet), ("vae", vae), ("text_encoder", text_encoder)):
             model.save_pretrained(tmp / name)
             config_path = tmp / name / "config.json"
@@ -250,13 +252,33 @@ def save_model(folder: Path, vae, unet, text_encoder, scheduler, config: TrainCo
             "vae": ["diffusers", "AutoencoderKL"],
         }
         (tmp / "model_index.json").write_text(json.dumps(index, indent=2) + "\n")
-        training = dict(config=asdict(config), **report)
+        training = dict(config=portable_config(config), **report)
         if base:
             training["base"] = base
         record = dict(TOY_DEFAULTS, num_frames=config.num_frames, size=config.size, vocabulary=list(PROMPTS),
                       held_out={style: list(names) for style, names in HELD_OUT.items()}, training=training)
         (tmp / DEFAULTS_FILE).write_text(json.dumps(record, indent=2) + "\n")
     return folder
+
+
+def portable_config(config: TrainConfig) -> dict:
+    """``asdict(config)`` with the folders (``sources``, ``init``) written relative to this checkout
+    (``examples``, ``../shared/sketches/...``) where they lie in or beside it: a model's record names
+    no path of the machine that trained it."""
+    root = Path(__file__).resolve().parents[2]
+
+    def portable(path: str) -> str:
+        resolved = Path(path).resolve()
+        for base, prefix in ((root, ""), (root.parent, "../")):
+            if resolved.is_relative_to(base):
+                return prefix + resolved.relative_to(base).as_posix()
+        return path
+
+    data = asdict(config)
+    data["sources"] = [portable(p) for p in data["sources"]]
+    if data["init"] is not None:
+        data["init"] = portable(data["init"])
+    return data
 
 
 TOY_DEFAULTS = {
@@ -329,6 +351,20 @@ def _models(config: TrainConfig):
                          f"{config.num_frames} of {config.size}")
     extend_token_embeddings(components.text_encoder, len(word_level_vocab()[0]))
     return components.vae, components.unet, components.text_encoder, components.scheduler, record.get("training")
+
+
+def saved_config(out: str | Path) -> TrainConfig:
+    """The config of the run whose state is beside ``out`` (what ``--resume`` continues).
+
+    Raises:
+        InputError: there is no run to resume there.
+    """
+    path = state_dir(out) / "data.pt"
+    if not path.is_file():
+        raise InputError(f"nothing to resume: {path.parent} holds no run (start it without --resume)")
+    saved = json.loads(load_state(path)["config"])
+    return TrainConfig(**{name: tuple(value) if isinstance(value, list) and name != "sources" else value
+                          for name, value in saved.items()})
 
 
 def _check_resumable(saved: str, config: TrainConfig) -> None:
