@@ -24,7 +24,7 @@ from .batch_cmd import (
 )
 from .choices import FIT_HELP, PRESET_NAMES, Fit, MotionKind, Optimizer, Schedule
 from .common import console, fail, guarded
-from .eval_cmd import _CLIP_HELP, _OFFLINE_HELP, _XCLIP_HELP, Device, methods_table, print_skipped
+from .eval_cmd import _CLIP_HELP, _OFFLINE_HELP, _XCLIP_HELP, JUDGES_DEFAULT, TABLE_NOTE, Device, methods_table, print_skipped
 
 
 def ablate(
@@ -36,8 +36,8 @@ def ablate(
     size: Annotated[Optional[int], typer.Option(help="Render size in px of the frames given to the guidance (default 256, or the model folder's own: 64 for --model toy).", min=8, max=2048, show_default=False)] = None,
     model: Annotated[str, typer.Option(metavar="ID|DIR", help="Text-to-video model: hub id or local folder.")] = "ali-vilab/text-to-video-ms-1.7b",
     device: Annotated[Device, typer.Option(help="Where to run: auto picks cuda, then mps, then cpu.")] = Device.auto,
-    clip_model: Annotated[str, typer.Option("--clip-model", metavar="ID|DIR", help=_CLIP_HELP)] = "openai/clip-vit-base-patch32",
-    xclip_model: Annotated[str, typer.Option("--xclip-model", metavar="ID|DIR", help=_XCLIP_HELP)] = "microsoft/xclip-base-patch32",
+    clip_model: Annotated[Optional[str], typer.Option("--clip-model", metavar="ID|DIR", help=_CLIP_HELP + " " + JUDGES_DEFAULT, show_default=False)] = None,
+    xclip_model: Annotated[Optional[str], typer.Option("--xclip-model", metavar="ID|DIR", help=_XCLIP_HELP + " " + JUDGES_DEFAULT, show_default=False)] = None,
     motion: Annotated[MotionKind, typer.Option(help="Motion network of every run: livesketch or field.")] = MotionKind.livesketch,
     schedule: Annotated[Schedule, typer.Option(help="How LA and ARAP enter: joint (same backward) or paper (refinement MLP).")] = Schedule.joint,
     optimizer: Annotated[Optimizer, typer.Option(help="Optimiser of every run: adam (LiveSketch's) or tensorwise-adam (one second moment per tensor).")] = Optimizer.adam,
@@ -69,11 +69,11 @@ def ablate(
         clip_model=clip_model, xclip_model=xclip_model, local_files_only=local_files_only,
     )
     plan_runs(read_manifest(manifest, require=("sketch", "prompt")), out, settings)  # bad input fails before any output
-    models = EvalModels(clip_model, xclip_model, device.value, local_files_only)
+    models = EvalModels(settings.clip_model, settings.xclip_model, device.value, local_files_only)
     with BatchProgress() as progress:
         result = run_ablation(manifest, out, settings, options, models=models, on_start=progress.on_start,
                               on_row=progress.on_row, on_workers=progress.on_workers, log=progress.log)
-    console.print(methods_table(result.methods, f"{len(result.rows)} runs in {escape(str(out))} (mean ± std per preset)"))
+    console.print(methods_table(result.methods, f"{len(result.rows)} runs in {escape(str(out))} ({TABLE_NOTE} per preset)"))
     print_skipped([row.evaluation for row in result.rows if row.evaluation is not None])
     print_summary(result, out)
 

@@ -12,6 +12,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from .choices import FIT_HELP, PRESET_NAMES, Device, DType, Fit, MotionKind, Optimizer, Passes, Schedule
 from .common import EXIT_INPUT, EXIT_INTERNAL, console, err_console, fail, guarded
+from .eval_cmd import JUDGES_DEFAULT
 
 MANIFEST_HELP = (
     'Sketches and prompts: JSON Lines {"sketch": "in.svg", "prompt": "…", "name": optional run name, "seed": optional} '
@@ -150,8 +151,8 @@ def batch(
     cpus_per_run: CpusOption = 1.0,
     retries: RetriesOption = 2,
     evaluate: Annotated[bool, typer.Option("--eval", help="Score every finished run (CLIP, X-CLIP, motion metrics) into its eval.json and results row.")] = False,
-    clip_model: Annotated[str, typer.Option("--clip-model", metavar="ID|DIR", help="CLIP model of --eval.")] = "openai/clip-vit-base-patch32",
-    xclip_model: Annotated[str, typer.Option("--xclip-model", metavar="ID|DIR", help="X-CLIP model of --eval.")] = "microsoft/xclip-base-patch32",
+    clip_model: Annotated[Optional[str], typer.Option("--clip-model", metavar="ID|DIR", help="CLIP model of --eval. " + JUDGES_DEFAULT, show_default=False)] = None,
+    xclip_model: Annotated[Optional[str], typer.Option("--xclip-model", metavar="ID|DIR", help="X-CLIP model of --eval. " + JUDGES_DEFAULT, show_default=False)] = None,
 ) -> None:
     """Animate every (sketch, prompt, preset, seed) of MANIFEST, one run folder each, and list them in DIR/results.jsonl.
 
@@ -183,10 +184,10 @@ def batch(
     if evaluate:
         from sketchmotion.evaluation.evaluate import summarise
 
-        from .eval_cmd import methods_table, print_skipped
+        from .eval_cmd import TABLE_NOTE, methods_table, print_skipped
 
         methods = summarise(((row.preset, row.metrics()) for row in result.rows), list(dict.fromkeys(settings.presets)))
-        console.print(methods_table(methods, f"{len(result.rows)} runs in {escape(str(out))} (mean ± std per preset)"))
+        console.print(methods_table(methods, f"{len(result.rows)} runs in {escape(str(out))} ({TABLE_NOTE})"))
         print_skipped([row.evaluation for row in result.rows if row.evaluation is not None])
     print_summary(result, out)
     if not result.ok:

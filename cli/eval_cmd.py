@@ -16,8 +16,9 @@ if TYPE_CHECKING:
     from sketchmotion.evaluation.records import Evaluation
 
 
-_CLIP_HELP = "CLIP model of sketch-to-video consistency: hub id or local folder."
-_XCLIP_HELP = "X-CLIP model of text-to-video alignment: hub id or local folder."
+_CLIP_HELP = "CLIP model of sketch-to-video consistency: hub id, local folder, or toy (the toy world's judge)."
+_XCLIP_HELP = "X-CLIP model of text-to-video alignment: hub id, local folder, or toy (the toy world's judge)."
+JUDGES_DEFAULT = "Default: toy with --model toy, else the paper's model."
 _OFFLINE_HELP = "Never download weights (as HF_HUB_OFFLINE=1): metrics whose model is not cached are skipped."
 
 
@@ -30,16 +31,21 @@ def format_value(metric: str, value: Any) -> str:
     return f"{value:.4f}" if metric in (CONSISTENCY, ALIGNMENT) else f"{value:.4g}"
 
 
-def format_mean_std(metric: str, cell: Mapping[str, Any]) -> str:
-    """``mean ± std`` of an :func:`~sketchmotion.evaluation.evaluate.aggregate` cell (the std with the
-    mean's decimals), ``—`` when nothing was measured."""
+def format_mean_ci(metric: str, cell: Mapping[str, Any]) -> str:
+    """``mean ± h`` of an :func:`~sketchmotion.evaluation.evaluate.aggregate` cell, ``h`` half the width
+    of its 95 % bootstrap interval (with the mean's decimals), ``—`` when nothing was measured."""
     if cell.get("mean") is None:
         return "—"
     mean = format_value(metric, cell["mean"])
+    half = (cell["ci_high"] - cell["ci_low"]) / 2 if cell.get("ci_low") is not None else 0.0
     if "e" in mean:
-        return f"{mean} ± {cell['std']:.2g}"
+        return f"{mean} ± {half:.2g}"
     decimals = len(mean.split(".")[1]) if "." in mean else 0
-    return f"{mean} ± {cell['std']:.{decimals}f}"
+    return f"{mean} ± {half:.{decimals}f}"
+
+
+TABLE_NOTE = "mean ± half the 95 % bootstrap interval over runs"
+"""What a methods table's cells are (its titles say it)."""
 
 
 def result_table(evaluation: "Evaluation") -> Table:
@@ -70,7 +76,7 @@ def result_table(evaluation: "Evaluation") -> Table:
 
 
 def methods_table(methods: Mapping[str, Mapping[str, Any]], title: str) -> Table:
-    """The paper-style table: one row per method, mean ± std of every metric (n = runs)."""
+    """The paper-style table: one row per method, every metric's mean ± half its 95 % interval (n = runs)."""
     from sketchmotion.evaluation.evaluate import METRIC_LABELS, TABLE_METRICS
 
     table = Table(title=title, title_justify="left")
@@ -79,7 +85,7 @@ def methods_table(methods: Mapping[str, Mapping[str, Any]], title: str) -> Table
     for metric in TABLE_METRICS:
         table.add_column(METRIC_LABELS[metric], justify="right")
     for method, summary in methods.items():
-        table.add_row(escape(method), str(summary["count"]), *(format_mean_std(metric, summary[metric]) for metric in TABLE_METRICS))
+        table.add_row(escape(method), str(summary["count"]), *(format_mean_ci(metric, summary[metric]) for metric in TABLE_METRICS))
     return table
 
 
@@ -109,7 +115,7 @@ def eval_command(
     clip_model: Annotated[str, typer.Option("--clip-model", metavar="ID|DIR", help=_CLIP_HELP)] = "openai/clip-vit-base-patch32",
     xclip_model: Annotated[str, typer.Option("--xclip-model", metavar="ID|DIR", help=_XCLIP_HELP)] = "microsoft/xclip-base-patch32",
     device: Annotated[Device, typer.Option(help="Where the models run: auto picks cuda, then mps, then cpu.")] = Device.auto,
-    manifest: Annotated[Optional[Path], typer.Option("--manifest", metavar="RUNS.jsonl", help='Evaluate every line {"result", "sketch", "prompt", "method"} and print mean ± std per method (paths relative to the manifest).', dir_okay=False, show_default=False)] = None,
+    manifest: Annotated[Optional[Path], typer.Option("--manifest", metavar="RUNS.jsonl", help='Evaluate every line {"result", "sketch", "prompt", "method"} and print the mean ± 95 % interval of every method (paths relative to the manifest).', dir_okay=False, show_default=False)] = None,
     offline: Annotated[bool, typer.Option("--offline", help=_OFFLINE_HELP)] = False,
 ) -> None:
     """Score a result: sketch-to-video consistency (CLIP), text-to-video alignment (X-CLIP) and motion metrics.
@@ -137,7 +143,7 @@ def eval_command(
                 status.update(f"evaluating {index + 1}/{total}: {escape(str(entry.result))}")
 
             scored = score_manifest(manifest, models, progress=on_result)
-        console.print(methods_table(scored.methods, f"{len(scored.runs)} results of {escape(str(manifest))} (mean ± std)"))
+        console.print(methods_table(scored.methods, f"{len(scored.runs)} results of {escape(str(manifest))} ({TABLE_NOTE})"))
         print_skipped(scored.runs)
         data: Any = scored
     else:

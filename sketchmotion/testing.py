@@ -7,6 +7,9 @@ tests load them through :mod:`sketchmotion.pretrained`, the path a user's model 
     python -m sketchmotion.testing tiny-clip DIR     # CLIP (224 px input, CLIP normalisation)
     python -m sketchmotion.testing tiny-xclip DIR    # X-CLIP (8 frames, ImageNet normalisation)
 
+and the training commands of the shipped toy models (``train-toy-prior``, ``refine-toy-decoder``,
+``finetune-toy-prior``; the toy judges' ``train-toy-clip`` and ``train-toy-xclip``).
+
 The tokenizers are built in memory from a byte-level vocabulary (every byte, with and without
 CLIP's ``</w>`` end-of-word mark, no merges; for Wan's UMT5 a fast tokenizer of the same bytes),
 so nothing is downloaded. Outputs are random: these
@@ -410,6 +413,18 @@ def _finetune_toy_prior(args: argparse.Namespace) -> Path:
     return finetune_toy_prior(source, args.directory, config)
 
 
+def _train_toy_judge(args: argparse.Namespace) -> Path | None:
+    from .toy_judges.train import clip_config, train_judge, xclip_config
+
+    sources = args.sources or [str(folder) for folder in _default_toy_sources()]
+    make = clip_config if args.command == "train-toy-clip" else xclip_config
+    given = {key: value for key, value in (("steps", args.steps), ("train_clips", args.clips)) if value is not None}
+    config = make(seed=args.seed, minutes=args.minutes, sources=sources, **given)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    return train_judge(args.directory, config, resume=args.resume, until_step=args.until_step)
+
+
 def _toy_folder(name: str) -> Path:
     """``--from``: ``toy`` (the shipped prior) or a trained toy-layout folder; a one-line error otherwise."""
     source = toy_model_path() if str(name) == "toy" else Path(name)
@@ -442,7 +457,8 @@ def _toy_command(commands, name: str, help_text: str, description: str, *, seed:
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m sketchmotion.testing {tiny-model,tiny-clip,tiny-xclip} DIR [--seed N]``, or
     ``python -m sketchmotion.testing train-toy-prior DIR [--minutes N] [--steps N] [--seed S]``, then
-    ``refine-toy-decoder`` / ``finetune-toy-prior DIR [--from FOLDER]`` (each ``--help``)."""
+    ``refine-toy-decoder`` / ``finetune-toy-prior DIR [--from FOLDER]``, and the toy judges'
+    ``train-toy-clip`` / ``train-toy-xclip DIR [--steps N] [--minutes N] [--resume]`` (each ``--help``)."""
     parser = argparse.ArgumentParser(prog="python -m sketchmotion.testing", description=__doc__.split("\n\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
     for name, (_, help_text) in _FACTORIES.items():
@@ -469,9 +485,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     finetune.add_argument("--steps", type=int, default=None, help="exact number of steps (overrides --minutes)")
     finetune.add_argument("--clips", type=int, default=6000, help="fresh clips of the whole vocabulary (default 6000)")
     finetune.add_argument("--focus-clips", type=int, default=3000, help="fresh clips of the spins alone (default 3000)")
+    for name, kind, seed in (("train-toy-clip", "CLIP", 11), ("train-toy-xclip", "X-CLIP", 12)):
+        judge = _toy_command(commands, name, f"train the toy {kind} judge into DIR",
+                             f"Train the toy {kind} (the one shipped in sketchmotion/pretrained/toy_{kind.lower().replace('-', '')}) "
+                             "into DIR; its checkpoint goes to DIR.state/.", seed=seed, derived=False)
+        judge.add_argument("--steps", type=int, default=None, help="steps of the run (default 3000)")
+        judge.add_argument("--clips", type=int, default=None, help="training clips (default 6000 for X-CLIP, 4000 for CLIP)")
+        judge.add_argument("--minutes", type=float, default=None,
+                           help="stop this sitting at a checkpoint after N minutes (continue with --resume)")
+        judge.add_argument("--until-step", type=int, default=None, help="stop this sitting at a checkpoint after step N")
+        judge.add_argument("--resume", action="store_true", help="continue the run from DIR.state/checkpoint.pt exactly")
     args = parser.parse_args(argv)
     try:
-        if args.command == "train-toy-prior":
+        if args.command in ("train-toy-clip", "train-toy-xclip"):
+            path = _train_toy_judge(args)
+            if path is None:
+                sys.stdout.write("stopped at a checkpoint; run the same command with --resume to continue\n")
+                return 0
+        elif args.command == "train-toy-prior":
             path = _train_toy_prior(args)
         elif args.command == "refine-toy-decoder":
             path = _refine_toy_decoder(args)

@@ -154,12 +154,16 @@ def test_aggregate_on_hand_made_numbers():
     table = aggregate(rows, order=["base", "ours"])
     assert list(table) == ["base", "ours"]
     assert table["ours"]["count"] == 2 and table["base"]["count"] == 3
-    assert table["ours"]["sketch_to_video_consistency"] == pytest.approx({"mean": 0.85, "std": 0.05, "n": 2})
-    assert table["ours"]["text_to_video_alignment"] == pytest.approx({"mean": 0.1, "std": 0.0, "n": 1})
-    assert table["ours"]["jitter"] == pytest.approx({"mean": 2.0, "std": 1.0, "n": 2})
-    assert table["base"]["sketch_to_video_consistency"] == pytest.approx({"mean": 0.6, "std": 0.1, "n": 2})  # error row left out
-    assert table["base"]["text_to_video_alignment"] == pytest.approx({"mean": 0.3, "std": 0.1, "n": 2})
-    assert table["base"]["jitter"] == {"mean": None, "std": None, "n": 0}
+    # two runs: the bootstrap's resampled means are 0.8, 0.85, 0.9 (1/4, 1/2, 1/4): the 95 % interval is the runs' range
+    assert table["ours"]["sketch_to_video_consistency"] == pytest.approx(
+        {"mean": 0.85, "std": 0.05, "ci_low": 0.8, "ci_high": 0.9, "n": 2})
+    assert table["ours"]["text_to_video_alignment"] == pytest.approx(
+        {"mean": 0.1, "std": 0.0, "ci_low": 0.1, "ci_high": 0.1, "n": 1})  # one run: no spread known
+    assert table["ours"]["jitter"] == pytest.approx({"mean": 2.0, "std": 1.0, "ci_low": 1.0, "ci_high": 3.0, "n": 2})
+    assert table["base"]["sketch_to_video_consistency"] == pytest.approx(  # error row left out
+        {"mean": 0.6, "std": 0.1, "ci_low": 0.5, "ci_high": 0.7, "n": 2})
+    assert table["base"]["text_to_video_alignment"] == pytest.approx({"mean": 0.3, "std": 0.1, "ci_low": 0.2, "ci_high": 0.4, "n": 2})
+    assert table["base"]["jitter"] == {"mean": None, "std": None, "ci_low": None, "ci_high": None, "n": 0}
 
 
 def test_read_manifest_resolves_paths_and_names_bad_lines(tmp_path):

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from ..errors import ConfigError, InputError
-from ..pretrained import DEFAULT_CLIP, DEFAULT_TEXT_TO_VIDEO, DEFAULT_XCLIP
+from ..pretrained import DEFAULT_TEXT_TO_VIDEO, default_judges
 from ..runs.folder import RunFolder, RunStatus
 
 __all__ = ["BatchRun", "BatchSettings", "plan_runs", "run_config", "run_name", "run_state"]
@@ -51,11 +51,18 @@ class BatchSettings:
     overrides: Mapping[str, Any] = field(default_factory=dict)
     evaluate: bool = False
     """Score every finished run (CLIP, X-CLIP, motion metrics) into its ``eval.json`` and its results row."""
-    clip_model: str = DEFAULT_CLIP
-    xclip_model: str = DEFAULT_XCLIP
+    clip_model: str | None = None
+    xclip_model: str | None = None
+    """The judges of ``evaluate``; None: :func:`~sketchmotion.pretrained.default_judges` of ``model``
+    (the toy judges for ``model="toy"``, else the paper's CLIP / X-CLIP), set when the settings are made."""
     local_files_only: bool | None = None
     preview: bool = True
     """Write ``animation.svg`` (animated SVG) into each run folder to look at the result."""
+
+    def __post_init__(self) -> None:
+        clip, xclip = default_judges(self.model)
+        self.clip_model = self.clip_model or clip
+        self.xclip_model = self.xclip_model or xclip
 
 
 @dataclass

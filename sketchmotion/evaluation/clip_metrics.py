@@ -178,7 +178,17 @@ def text_to_video_alignment(model: Any, processor: Any, prompt: str, frames: Any
         video-conditioned one (= ``logits_per_video / logit_scale.exp()``). Depends on the frame
         order (X-CLIP's temporal position embedding).
     """
-    if not isinstance(prompt, str) or not prompt.strip():
+    return text_to_video_alignments(model, processor, [prompt], frames, num_frames)[0]
+
+
+def text_to_video_alignments(model: Any, processor: Any, prompts: list[str], frames: Any, num_frames: int = XCLIP_FRAMES) -> list[float]:
+    """:func:`text_to_video_alignment` of one video with each of ``prompts``, in one forward pass.
+
+    Each prompt's text embedding is conditioned on the video alone (X-CLIP's prompt generator
+    attends to the video's frames, not to the other prompts), so every value equals the one-prompt
+    score; the list ranks the prompts for the video (zero-shot classification).
+    """
+    if not prompts or not all(isinstance(prompt, str) and prompt.strip() for prompt in prompts):
         raise InputError("text-to-video alignment needs a non-empty prompt")
     slots = getattr(getattr(getattr(model, "config", None), "vision_config", None), "num_frames", num_frames)
     if num_frames != slots:
@@ -186,7 +196,7 @@ def text_to_video_alignment(model: Any, processor: Any, prompt: str, frames: Any
     video = as_uint8_frames(frames)
     sampled = video[sample_frame_indices(video.shape[0], num_frames)]
     device, dtype = _model_device_dtype(model)
-    inputs = processor(text=[prompt], videos=[list(sampled)], return_tensors="pt", padding=True, truncation=True)
+    inputs = processor(text=list(prompts), videos=[list(sampled)], return_tensors="pt", padding=True, truncation=True)
     with torch.no_grad():
         output = model(
             input_ids=inputs["input_ids"].to(device),
@@ -194,7 +204,6 @@ def text_to_video_alignment(model: Any, processor: Any, prompt: str, frames: Any
             pixel_values=inputs["pixel_values"].to(device, dtype),
         )
     video_embed = output.video_embeds[0].to(torch.float64)  # (D,)
-    text_embed = output.text_embeds[0, 0].to(torch.float64)  # (D,): video 0, prompt 0
-    cosine = video_embed @ text_embed / (video_embed.norm() * text_embed.norm()).clamp_min(1e-12)
-    return float(cosine.clamp(-1.0, 1.0))
-
+    text_embeds = output.text_embeds[0].to(torch.float64)  # (len(prompts), D): video 0's prompts
+    cosines = text_embeds @ video_embed / (text_embeds.norm(dim=-1) * video_embed.norm()).clamp_min(1e-12)
+    return [float(value) for value in cosines.clamp(-1.0, 1.0)]

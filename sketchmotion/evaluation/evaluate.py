@@ -325,15 +325,19 @@ def flat_metrics(row: Mapping[str, Any] | Evaluation) -> dict[str, float | None]
 
 
 def summarise(members: Iterable[tuple[str, Mapping[str, float | None] | None]], order: Sequence[str] | None = None) -> dict[str, dict[str, Any]]:
-    """Mean ± standard deviation of every table metric per group, from ``(group, metrics)`` pairs.
+    """Mean, standard deviation and 95 % confidence interval of every table metric per group, from
+    ``(group, metrics)`` pairs.
 
     ``metrics`` is an :meth:`Evaluation.metrics` dict, or None for a failed run (counted, no
-    numbers). Returns ``{group: {"count": runs, metric: {"mean", "std", "n"}}}`` in ``order``
-    (groups not in it follow in order of first appearance; groups of ``order`` without members are
-    left out). ``std`` is the population standard deviation (``ddof = 0``; one run gives 0). A
-    metric that is None (skipped) is left out of its mean; a metric no member has gets ``mean`` and
-    ``std`` None, ``n`` 0.
+    numbers). Returns ``{group: {"count": runs, metric: {"mean", "std", "ci_low", "ci_high", "n"}}}``
+    in ``order`` (groups not in it follow in order of first appearance; groups of ``order`` without
+    members are left out). ``std`` is the population standard deviation (``ddof = 0``; one run
+    gives 0); ``ci_low`` / ``ci_high`` the percentile bootstrap over the runs
+    (:func:`~.stats.bootstrap_ci`; one run gives its value twice). A metric that is None (skipped)
+    is left out of its mean; a metric no member has gets None everywhere and ``n`` 0.
     """
+    from .stats import bootstrap_ci
+
     groups: dict[str, list[Mapping[str, float | None] | None]] = {name: [] for name in order or ()}
     for name, metrics in members:
         groups.setdefault(name, []).append(metrics)
@@ -346,15 +350,17 @@ def summarise(members: Iterable[tuple[str, Mapping[str, float | None] | None]], 
             values = [metrics[metric] for metrics in group if metrics is not None]
             values = [float(value) for value in values if value is not None and math.isfinite(value)]
             if values:
-                summary[metric] = {"mean": float(np.mean(values)), "std": float(np.std(values)), "n": len(values)}
+                low, high = bootstrap_ci(values)
+                summary[metric] = {"mean": float(np.mean(values)), "std": float(np.std(values)), "ci_low": low,
+                                   "ci_high": high, "n": len(values)}
             else:
-                summary[metric] = {"mean": None, "std": None, "n": 0}
+                summary[metric] = {"mean": None, "std": None, "ci_low": None, "ci_high": None, "n": 0}
         table[name] = summary
     return table
 
 
 def aggregate(rows: Iterable[Mapping[str, Any]], by: str = "method", order: Sequence[str] | None = None) -> dict[str, dict[str, Any]]:
-    """Mean ± standard deviation of every table metric per ``row[by]`` (see :func:`summarise`).
+    """Mean, standard deviation and confidence interval of every table metric per ``row[by]`` (see :func:`summarise`).
 
     Rows are evaluation dicts (``eval --json``, ``results.jsonl`` lines). Rows that carry an
     ``error`` are counted but left out of every metric. Rows without ``by`` are grouped under

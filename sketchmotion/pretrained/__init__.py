@@ -11,7 +11,8 @@ only when a model is loaded.
 * :mod:`.text_to_video`: :func:`load_text_to_video` -> :class:`TextToVideoComponents`.
 * :mod:`.clip`: :func:`load_clip`, :func:`load_xclip` -> ``(model, processor)``;
   :func:`load_eval_model` -> :class:`EvalModel` (with the :class:`ModelSource`).
-* :mod:`.toy`: the shipped toy prior (``--model toy``) and the defaults a model folder records.
+* :mod:`.toy`: the shipped toy prior (``--model toy``), the toy judges (``--clip-model toy``,
+  ``--xclip-model toy``) and the defaults a model folder records.
 """
 
 from .clip import EvalModel, load_clip, load_eval_model, load_xclip
@@ -29,12 +30,16 @@ from .layouts import (
 )
 from .source import ModelSource, resolve_model_source, select_hub_files
 from .text_to_video import TextToVideoComponents, load_text_to_video
-from .toy import DEFAULTS_FILE, TOY_MODEL, TOY_MODEL_DIR, model_defaults
+from .toy import DEFAULTS_FILE, TOY_CLIP_DIR, TOY_JUDGE_DIRS, TOY_MODEL, TOY_MODEL_DIR, TOY_XCLIP_DIR, default_judges, model_defaults
 
 __all__ = [
     "DEFAULTS_FILE",
+    "TOY_CLIP_DIR",
+    "TOY_JUDGE_DIRS",
     "TOY_MODEL",
     "TOY_MODEL_DIR",
+    "TOY_XCLIP_DIR",
+    "default_judges",
     "model_defaults",
     "CLIP_LAYOUT",
     "DEFAULT_CLIP",

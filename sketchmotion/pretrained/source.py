@@ -22,7 +22,7 @@ from typing import Any, Iterable, Mapping
 import torch
 
 from ..errors import ConfigError, InputError, MissingDependencyError, ModelNotFoundError
-from .toy import TOY_MODEL, TOY_MODEL_DIR
+from .toy import TOY_DIRS, TOY_MODEL
 from .environment import hub_cache_dir, library_versions, offline_requested, probe_hub
 from .layouts import (
     DEFAULT_TEXT_TO_VIDEO,
@@ -150,6 +150,8 @@ def resolve_model_source(
     * ``layout``: :data:`TEXT_TO_VIDEO_LAYOUT`, :data:`CLIP_LAYOUT`, :data:`XCLIP_LAYOUT` or one
       of their names ``"text-to-video"``, ``"clip"``, ``"xclip"``.
     * ``option``: the CLI option named in messages (``--model``, ``--clip-model``...).
+    * ``"toy"`` names the shipped toy model of the layout's kind (:data:`~.toy.TOY_DIRS`): the toy
+      prior, the toy CLIP or the toy X-CLIP.
 
     Raises :class:`ModelNotFoundError` (missing or incomplete weights, hub unreachable),
     :class:`InputError` (a folder of another kind of model), :class:`ConfigError` (bad revision).
@@ -159,10 +161,13 @@ def resolve_model_source(
     name = os.fspath(model).strip()
     if not name:
         raise ConfigError(f"{option} must name a hub id or a folder")
-    if name == TOY_MODEL and layout is TEXT_TO_VIDEO_LAYOUT:
-        if not (TOY_MODEL_DIR / "model_index.json").is_file():
-            raise ModelNotFoundError(f"the toy prior's weights are missing from {TOY_MODEL_DIR}; reinstall sketchmotion")
-        return _source_from_folder(TOY_MODEL_DIR, TOY_MODEL, None, False, layout)
+    if name == TOY_MODEL and layout.kind in TOY_DIRS:
+        folder = TOY_DIRS[layout.kind]
+        if revision is not None:
+            raise ConfigError(f"--revision applies to hub ids, not to the shipped toy {layout.kind}")
+        if check_folder(folder, layout):
+            raise ModelNotFoundError(f"the toy {layout.kind}'s weights are missing from {folder}; reinstall sketchmotion")
+        return _source_from_folder(folder, TOY_MODEL, None, False, layout)
     path = Path(name).expanduser()
     if path.exists() or _looks_like_path(name):
         if not path.exists():
