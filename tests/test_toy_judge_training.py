@@ -20,7 +20,7 @@ from sketchmotion.toy_prior.vocabulary import MOTIONS
 from conftest import EXAMPLES
 
 TINY = dict(steps=4, train_clips=16, eval_clips=len(MOTIONS), batch=4, warmup=2, eval_every=2, width=16, layers=1,
-            projection=16, text_width=16, sources=[str(EXAMPLES)])
+            projection=16, text_width=16, text_frozen_steps=3, sources=[str(EXAMPLES)])
 
 
 def _weights(folder):

@@ -5,8 +5,9 @@ All three go through the judges' own processors on :data:`~sketchmotion.evaluati
 
 * :func:`xclip_top1`: zero-shot over the whole vocabulary, the fraction of clips whose best prompt
   by :func:`~sketchmotion.evaluation.clip_metrics.text_to_video_alignments` is their own;
-* :func:`clip_auc`: the AUC of :func:`~sketchmotion.evaluation.clip_metrics.sketch_to_video_consistency`
-  of a still drawing with its own moved clip against the same still with other drawings' clips;
+* :func:`clip_auc`: the AUC of the sketch-to-video consistency
+  (:func:`~sketchmotion.evaluation.clip_metrics.sketch_to_video_consistency`'s number) of a still
+  drawing with its own moved clip against the same still with other drawings' clips;
 * :func:`distortion_curve`: the consistency of a still drawing with itself under a random smooth
   non-rigid distortion (:func:`smooth_distortion`) of growing size, a response CLIP was never
   trained for.
@@ -20,7 +21,7 @@ from typing import Any, Sequence
 
 import torch
 
-from ..evaluation.clip_metrics import EVAL_SIZE, sketch_to_video_consistency, text_to_video_alignments
+from ..evaluation.clip_metrics import EVAL_SIZE, clip_image_embeddings, text_to_video_alignments
 from ..toy_prior.data import SketchShape, place, render_clip
 from ..toy_prior.vocabulary import MOTIONS, PROMPTS, Motion
 from .data import JudgeClips, coverage_to_rgb, judge_clips
@@ -87,38 +88,40 @@ class ConsistencyPairs:
 def clip_auc(model: Any, processor: Any, shapes: Sequence[SketchShape], *, clips_per_drawing: int, seed: int,
              motions: Sequence[Motion] | None = None, size: int = EVAL_SIZE) -> ConsistencyPairs:
     """Each drawing moved ``clips_per_drawing`` times by ``motions`` (default: the whole-drawing,
-    rigid ones): the consistency of each clip's still frame 0 with its own clip (same) and with one
-    clip of every other drawing (other). Clips of 8 frames (frame 0 the still drawing)."""
+    rigid ones): the consistency of each clip's still frame 0 with its own clip (same) and with the
+    clip of the same index of every other drawing (other). Clips of 8 frames (frame 0 the still drawing).
+
+    The consistencies are :func:`~sketchmotion.evaluation.clip_metrics.sketch_to_video_consistency`'s
+    (the mean over frames of the cosine of L2-normalised embeddings), from one embedding per picture.
+    """
     motions = list(motions or [motion for motion in MOTIONS if motion.kind in ("translate", "rotate", "scale")])
     generator = torch.Generator().manual_seed(seed)
-    made = [judge_clips([shape], clips_per_drawing, size=size, generator=generator, random_fraction=0.0, motions=motions,
-                        frame_counts=(8,)) for shape in shapes]
-    same, other = [], []
-    for drawing, clips in enumerate(made):
-        for clip_idx in range(len(clips)):
-            still = _rgb(clips.coverage[clip_idx, 0])
-            same.append(sketch_to_video_consistency(model, processor, still, _rgb(clips.coverage[clip_idx])))
-            for other_drawing, others in enumerate(made):
-                if other_drawing != drawing:
-                    other.append(sketch_to_video_consistency(model, processor, still, _rgb(others.coverage[clip_idx])))
-    return ConsistencyPairs(torch.tensor(same), torch.tensor(other))
+    made = [judge_clips([shape], clips_per_drawing, size=size, generator=generator, random_fraction=0.0, scene_fraction=0.0,
+                        motions=motions, frame_counts=(8,)) for shape in shapes]
+    coverage = torch.stack([clips.coverage for clips in made])  # (D, C, 8, H, W)
+    embedded = clip_image_embeddings(model, processor, _rgb(coverage.flatten(0, 2)))
+    embedded = embedded.view(*coverage.shape[:3], -1)  # (D, C, 8, E)
+    # consistency[d, c, e]: still of drawing d's clip c against drawing e's clip c
+    consistency = torch.einsum("dcx,ecfx->dcef", embedded[:, :, 0], embedded).mean(-1)
+    same = consistency.diagonal(dim1=0, dim2=2).T  # (D, C): each still against its own clip
+    other = consistency.permute(0, 2, 1)[~torch.eye(len(made), dtype=torch.bool)]  # (D (D-1), C)
+    return ConsistencyPairs(same.flatten().float(), other.flatten().float())
 
 
 def distortion_curve(model: Any, processor: Any, shapes: Sequence[SketchShape], amplitudes: Sequence[float], *,
                      draws: int, seed: int, size: int = EVAL_SIZE) -> torch.Tensor:
     """Mean consistency ``(len(amplitudes),)`` of each drawing's still picture with itself distorted by
     :func:`smooth_distortion` of each RMS amplitude (canvas px), over ``draws`` placements and fields
-    per drawing. One picture per (drawing, draw, amplitude), scored as a one-frame video."""
+    per drawing: the same field scaled up along the curve. One picture per (drawing, draw,
+    amplitude), scored as a one-frame video (the cosine of the two normalised embeddings)."""
     generator = torch.Generator().manual_seed(seed)
-    totals = torch.zeros(len(amplitudes), dtype=torch.float64)
+    pictures = []  # per (drawing, draw): the still, then one picture per amplitude
     for shape in shapes:
         for _ in range(draws):
             placed, _, widths = place(shape, generator)
             field_seed = int(torch.randint(2**31 - 1, (1,), generator=generator))
-            still = _rgb(render_clip(placed[None], shape.segments, widths, size)[0])
-            for amp_idx, amplitude in enumerate(amplitudes):
-                field_generator = torch.Generator().manual_seed(field_seed)  # one field per draw, growing
-                bent = smooth_distortion(placed, float(amplitude), field_generator)
-                frame = _rgb(render_clip(bent[None], shape.segments, widths, size))
-                totals[amp_idx] += sketch_to_video_consistency(model, processor, still, frame)
-    return totals / (len(shapes) * draws)
+            bent = [smooth_distortion(placed, float(amplitude), torch.Generator().manual_seed(field_seed)) for amplitude in amplitudes]
+            pictures.append(render_clip(torch.stack([placed, *bent]), shape.segments, widths, size))
+    stack = torch.stack(pictures)  # (N, 1 + A, H, W)
+    embedded = clip_image_embeddings(model, processor, _rgb(stack.flatten(0, 1))).view(*stack.shape[:2], -1)
+    return torch.einsum("nx,nax->na", embedded[:, 0], embedded[:, 1:]).mean(0)

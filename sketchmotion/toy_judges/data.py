@@ -19,7 +19,7 @@ from typing import Sequence
 import torch
 
 from ..evaluation.clip_metrics import XCLIP_FRAMES, sample_frame_indices
-from ..toy_prior.data import CANVAS, SketchShape, clip_points, random_sketch, render_clip
+from ..toy_prior.data import CANVAS, SCENE_FRACTION, SketchShape, clip_points, random_sketch, render_clip, scene_of
 from ..toy_prior.vocabulary import MOTIONS, Motion
 
 SOURCE_FRAME_COUNTS = (8, 12, 16, 24)
@@ -30,8 +30,8 @@ SOURCE_FRAME_COUNTS = (8, 12, 16, 24)
 class JudgeClips:
     """Judged clips: ``coverage (N, K, H, W)`` uint8 ink 0-255 (K = :data:`XCLIP_FRAMES` frames),
     ``labels (N,)`` long (motion index into the motions they were made with) and ``drawings (N,)``
-    long (index into the drawings they were made from; ``-1 - n`` for the n-th clip's random drawing,
-    so that no two random drawings share an id)."""
+    long (index into the drawings they were made from; ``-1 - n`` for the n-th clip's random drawing
+    or scene, so that no two of them share an id)."""
 
     coverage: torch.Tensor
     labels: torch.Tensor
@@ -62,24 +62,39 @@ def judge_clips(
     size: int,
     generator: torch.Generator,
     random_fraction: float = 0.3,
+    scene_fraction: float = SCENE_FRACTION,
     motions: Sequence[Motion] = MOTIONS,
     frame_counts: Sequence[int] = SOURCE_FRAME_COUNTS,
 ) -> JudgeClips:
     """``count`` judged clips, motion classes balanced, at ``size`` px (see the module docstring).
 
-    A clip's drawing is a random one (:func:`~sketchmotion.toy_prior.data.random_sketch`) with
-    probability ``random_fraction`` (always when ``shapes`` is empty), else one of ``shapes``.
-    Runs on the caller's torch threads (one is fastest for the rasterizer's small calls).
+    The drawings are chosen as the toy prior's clips choose them
+    (:func:`~sketchmotion.toy_prior.data.make_clips`): a scene of 2-3 drawings side by side with
+    probability ``scene_fraction``; else a random drawing with probability ``random_fraction``
+    (always when ``shapes`` is empty); else one of ``shapes``, its style drawn uniformly first.
+    A scene or a random drawing is a drawing of its own (a new id). Runs on the caller's torch
+    threads (one is fastest for the rasterizer's small calls).
     """
     coverage = torch.empty(count, XCLIP_FRAMES, size, size, dtype=torch.uint8)
     labels = (torch.arange(count) % len(motions))[torch.randperm(count, generator=generator)]
     drawings = torch.empty(count, dtype=torch.long)
-    for clip_idx in range(count):
+    styles = sorted({shape.style for shape in shapes})
+    by_style = [[index for index, shape in enumerate(shapes) if shape.style == style] for style in styles]
+
+    def one() -> tuple[SketchShape, int | None]:
         if not shapes or float(torch.rand(1, generator=generator)) < random_fraction:
-            shape, drawings[clip_idx] = random_sketch(generator), -1 - clip_idx
+            return random_sketch(generator), None
+        pool = by_style[int(torch.randint(len(by_style), (1,), generator=generator))]
+        index = pool[int(torch.randint(len(pool), (1,), generator=generator))]
+        return shapes[index], index
+
+    for clip_idx in range(count):
+        if float(torch.rand(1, generator=generator)) < scene_fraction:
+            parts = [one()[0] for _ in range(int(torch.randint(2, 4, (1,), generator=generator)))]
+            shape, drawing = scene_of(parts, generator), None
         else:
-            drawing = int(torch.randint(len(shapes), (1,), generator=generator))
-            shape, drawings[clip_idx] = shapes[drawing], drawing
+            shape, drawing = one()
+        drawings[clip_idx] = -1 - clip_idx if drawing is None else drawing
         ink, _, _ = clip_frames(shape, motions[int(labels[clip_idx])], generator, size=size, frame_counts=frame_counts)
         coverage[clip_idx] = (ink * 255).round().to(torch.uint8)
     return JudgeClips(coverage, labels, drawings)

@@ -40,9 +40,9 @@ import torch.nn.functional as F
 from ..errors import InputError
 from ..io import atomic_path
 from ..toy_prior.data import load_shapes
-from ..toy_prior.vocabulary import MAX_TOKENS, PROMPTS, build_tokenizer
+from ..toy_prior.vocabulary import MAX_TOKENS, PROMPTS
 from .data import JudgeClips, judge_clips, normalised_pixels
-from .models import JUDGE_SIZE, NORMALISATION, build_toy_clip, build_toy_xclip, save_judge
+from .models import JUDGE_SIZE, NORMALISATION, build_judge_tokenizer, build_toy_clip, build_toy_xclip, save_judge
 
 MAX_CHECKPOINT_BYTES = 256 << 20
 """Largest checkpoint read back (256 MiB; a toy judge's is ~10 MB): a bigger file is not ours."""
@@ -62,29 +62,38 @@ class JudgeTrainConfig:
     random_fraction: float = 0.3
     frame_counts: tuple[int, ...] = (8, 12, 16, 24)
     batch: int = 32
-    lr: float = 1e-3
+    lr: float = 2e-3
     weight_decay: float = 0.05
     warmup: int = 100
     eval_every: int = 250
     width: int = 64
     layers: int = 3
-    patch: int = 16
+    patch: int = 64
     projection: int = 64
     text_width: int = 32
     text_layers: int = 1
+    text_frozen_steps: int = 0
+    """X-CLIP: steps during which the text tower, its projection and the prompt generator stay at their
+    initialisation (fixed, distinct prompt embeddings the video side learns to meet); after them they
+    train at ``text_lr_scale`` times the rate."""
+    text_lr_scale: float = 0.1
     sources: list[str] = field(default_factory=list)
 
 
 def xclip_config(**overrides: Any) -> JudgeTrainConfig:
-    """The toy X-CLIP's run: 4x4 patches of 16 px (motion is coarse, frames many), a word-level text tower."""
-    return replace(JudgeTrainConfig(), **overrides)
+    """The toy X-CLIP's run: 8,000 clips; each frame one 64 px patch (a linear embedding of the whole
+    frame: a from-scratch ViT with 16 px patches had not learned where a drawing is after 300 steps,
+    the whole-frame embedding learns it at once); the text side fixed for the first half."""
+    base = JudgeTrainConfig(steps=2400, train_clips=8000, text_frozen_steps=1200)
+    return replace(base, **overrides)
 
 
 def clip_config(**overrides: Any) -> JudgeTrainConfig:
     """The toy CLIP's run: 8 px patches (a drawing's identity is in its details), the 8 frames of
-    8-frame runs (frame 0, the still drawing, always among them), half the drawings random."""
-    base = JudgeTrainConfig(kind="clip", seed=11, train_clips=4000, random_fraction=0.5, frame_counts=(8,), batch=48,
-                            patch=8, text_width=16)
+    8-frame runs (frame 0, the still drawing, always among them), half the drawings random; its
+    text tower is never trained."""
+    base = JudgeTrainConfig(kind="clip", seed=11, steps=1500, train_clips=4000, random_fraction=0.5, frame_counts=(8,),
+                            batch=48, lr=1e-3, patch=8, text_width=16)
     return replace(base, **overrides)
 
 
@@ -102,6 +111,11 @@ def build_judge(config: JudgeTrainConfig) -> Any:
         return model
     return build_toy_xclip(width=config.width, layers=config.layers, patch=config.patch, projection=config.projection,
                            text_width=config.text_width, text_layers=config.text_layers)
+
+
+def _text_side(model: Any) -> list[torch.nn.Parameter]:
+    """X-CLIP's text tower, text projection and prompt generator (see ``text_frozen_steps``)."""
+    return [*model.text_model.parameters(), *model.text_projection.parameters(), *model.prompts_generator.parameters()]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -138,7 +152,7 @@ class _Prompts:
     """The vocabulary tokenized once: ``input_ids`` and ``attention_mask`` ``(len(PROMPTS), MAX_TOKENS)``."""
 
     def __init__(self) -> None:
-        tokens = build_tokenizer()(list(PROMPTS), padding="max_length", max_length=MAX_TOKENS, return_tensors="pt")
+        tokens = build_judge_tokenizer()(list(PROMPTS), padding="max_length", max_length=MAX_TOKENS, return_tensors="pt")
         self.input_ids, self.attention_mask = tokens.input_ids, tokens.attention_mask
 
 
@@ -252,16 +266,21 @@ def train_judge(out: str | Path, config: JudgeTrainConfig, *, resume: bool = Fal
     clips = judge_clips(shapes, config.train_clips, size=JUDGE_SIZE, generator=data_generator,
                         random_fraction=config.random_fraction, frame_counts=config.frame_counts)
     heldout = judge_clips(held_out or shapes, config.eval_clips, size=JUDGE_SIZE, generator=data_generator,
-                          random_fraction=0.0, frame_counts=config.frame_counts)
+                          random_fraction=0.0, scene_fraction=0.0, frame_counts=config.frame_counts)
     log(f"{config.kind}: {len(shapes)} training drawings (+ random), {len(held_out)} held out "
         f"({', '.join(s.name for s in held_out)}); {len(clips)} clips + {len(heldout)} held-out in {time.time() - started:.0f} s")
 
     torch.manual_seed(config.seed)
     model = build_judge(config)
     params = [p for p in model.parameters() if p.requires_grad]
+    text = _text_side(model) if config.kind == "xclip" else []
+    text_ids = {id(p) for p in text}
     log(f"{config.kind}: {sum(p.numel() for p in model.parameters()) / 1e3:.0f} k parameters "
         f"({sum(p.numel() for p in params) / 1e3:.0f} k trained)")
-    optimizer = torch.optim.AdamW(params, lr=config.lr, weight_decay=config.weight_decay)
+    groups = [{"params": [p for p in params if id(p) not in text_ids], "scale": 1.0}]
+    if text:
+        groups.append({"params": text, "scale": config.text_lr_scale})
+    optimizer = torch.optim.AdamW(groups, lr=config.lr, weight_decay=config.weight_decay)
     generator = torch.Generator().manual_seed(config.seed + 1)
     prompts = _Prompts() if config.kind == "xclip" else None
     step, report, history = 0, {}, []
@@ -296,7 +315,9 @@ def train_judge(out: str | Path, config: JudgeTrainConfig, *, resume: bool = Fal
         # schedule: warm-up, then cosine over the run's steps
         lr = config.lr * min(1.0, (step + 1) / config.warmup) * 0.5 * (1 + math.cos(math.pi * step / config.steps))
         for group in optimizer.param_groups:
-            group["lr"] = lr
+            group["lr"] = lr * group["scale"]
+        for p in text:  # the text side joins after its frozen steps (a function of the step: resumable)
+            p.requires_grad_(step >= config.text_frozen_steps)
         # batch, loss, backward, clip, step
         index = torch.randint(len(clips), (config.batch,), generator=generator)
         if config.kind == "xclip":
