@@ -62,7 +62,7 @@ class JudgeTrainConfig:
     random_fraction: float = 0.3
     frame_counts: tuple[int, ...] = (8, 12, 16, 24)
     batch: int = 32
-    lr: float = 2e-3
+    lr: float = 1e-3
     weight_decay: float = 0.05
     warmup: int = 100
     eval_every: int = 250
@@ -84,7 +84,7 @@ def xclip_config(**overrides: Any) -> JudgeTrainConfig:
     """The toy X-CLIP's run: 8,000 clips; each frame one 64 px patch (a linear embedding of the whole
     frame: a from-scratch ViT with 16 px patches had not learned where a drawing is after 300 steps,
     the whole-frame embedding learns it at once); the text side fixed for the first half."""
-    base = JudgeTrainConfig(steps=2400, train_clips=8000, text_frozen_steps=1200)
+    base = JudgeTrainConfig(steps=4800, train_clips=8000, lr=1e-3, warmup=50, text_frozen_steps=1200)
     return replace(base, **overrides)
 
 
@@ -93,7 +93,7 @@ def clip_config(**overrides: Any) -> JudgeTrainConfig:
     8-frame runs (frame 0, the still drawing, always among them), half the drawings random; its
     text tower is never trained."""
     base = JudgeTrainConfig(kind="clip", seed=11, steps=1500, train_clips=4000, random_fraction=0.5, frame_counts=(8,),
-                            batch=48, lr=1e-3, patch=8, text_width=16)
+                            batch=48, patch=8, text_width=16)
     return replace(base, **overrides)
 
 
@@ -240,6 +240,24 @@ def load_checkpoint(path: Path, config: JudgeTrainConfig) -> dict[str, Any]:
     return payload
 
 
+def portable_config(config: JudgeTrainConfig) -> dict[str, Any]:
+    """``asdict(config)`` with ``sources`` relative to this checkout (``examples``,
+    ``../shared/sketches/...``) where they lie in or beside it: a judge's record names no path of
+    the machine that trained it (as the toy prior's record does)."""
+    root = Path(__file__).resolve().parents[2]
+
+    def portable(path: str) -> str:
+        resolved = Path(path).resolve()
+        for base, prefix in ((root, ""), (root.parent, "../")):
+            if resolved.is_relative_to(base):
+                return prefix + resolved.relative_to(base).as_posix()
+        return path
+
+    data = asdict(config)
+    data["sources"] = [portable(p) for p in data["sources"]]
+    return data
+
+
 # ----------------------------------------------------------------------------------------------
 # The run
 
@@ -301,7 +319,7 @@ def train_judge(out: str | Path, config: JudgeTrainConfig, *, resume: bool = Fal
 
     def write_folder() -> None:
         record = {"judge": config.kind, "size": JUDGE_SIZE, "vocabulary": list(PROMPTS),
-                  "held_out": sorted(s.name for s in held_out), "training": dict(config=asdict(config), **report)}
+                  "held_out": sorted(s.name for s in held_out), "training": dict(config=portable_config(config), **report)}
         save_judge(out, config.kind, model, record)
 
     sitting = tick = time.time()
