@@ -24,7 +24,7 @@ from .batch_cmd import (
 )
 from .choices import DEVICE_HELP, FIT_HELP, PRESET_NAMES, Fit, MotionKind, Optimizer, Schedule
 from .common import console, fail, guarded
-from .eval_cmd import _CLIP_HELP, _OFFLINE_HELP, _XCLIP_HELP, Device, methods_table, print_skipped
+from .eval_cmd import _OFFLINE_HELP, TABLE_NOTE, Device, methods_table, print_skipped
 from .panels import EVALUATION, INPUT_OUTPUT, METHOD, PRIOR, REGULARISERS, RUN, PanelledCommand
 
 
@@ -37,8 +37,8 @@ def ablate(
     size: Annotated[Optional[int], typer.Option(metavar="PX", help="Frame size the guidance sees (default 256, or the model's own).", min=8, max=2048, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
     model: Annotated[str, typer.Option(metavar="ID|DIR", help="Text-to-video model: hub id, local folder or toy.", rich_help_panel=PRIOR)] = "ali-vilab/text-to-video-ms-1.7b",
     device: Annotated[Device, typer.Option(metavar="NAME", help=DEVICE_HELP, rich_help_panel=PRIOR)] = Device.auto,
-    clip_model: Annotated[str, typer.Option("--clip-model", metavar="ID|DIR", help=_CLIP_HELP, rich_help_panel=EVALUATION)] = "openai/clip-vit-base-patch32",
-    xclip_model: Annotated[str, typer.Option("--xclip-model", metavar="ID|DIR", help=_XCLIP_HELP, rich_help_panel=EVALUATION)] = "microsoft/xclip-base-patch32",
+    clip_model: Annotated[Optional[str], typer.Option("--clip-model", metavar="ID|DIR", help="CLIP judge (default: toy with --model toy, else the paper's).", show_default=False, rich_help_panel=EVALUATION)] = None,
+    xclip_model: Annotated[Optional[str], typer.Option("--xclip-model", metavar="ID|DIR", help="X-CLIP judge (default: toy with --model toy, else the paper's).", show_default=False, rich_help_panel=EVALUATION)] = None,
     motion: Annotated[MotionKind, typer.Option(metavar="NAME", help="Motion network of every run: livesketch or field.", rich_help_panel=METHOD)] = MotionKind.livesketch,
     schedule: Annotated[Schedule, typer.Option(metavar="NAME", help="How LA and ARAP enter: joint (one backward) or paper (refined).", rich_help_panel=REGULARISERS)] = Schedule.joint,
     optimizer: Annotated[Optimizer, typer.Option(metavar="NAME", help="Optimiser of every run: adam (LiveSketch's) or tensorwise-adam.", rich_help_panel=RUN)] = Optimizer.adam,
@@ -70,11 +70,11 @@ def ablate(
         clip_model=clip_model, xclip_model=xclip_model, local_files_only=local_files_only,
     )
     plan_runs(read_manifest(manifest, require=("sketch", "prompt")), out, settings)  # bad input fails before any output
-    models = EvalModels(clip_model, xclip_model, device.value, local_files_only)
+    models = EvalModels(settings.clip_model, settings.xclip_model, device.value, local_files_only)
     with BatchProgress() as progress:
         result = run_ablation(manifest, out, settings, options, models=models, on_start=progress.on_start,
                               on_row=progress.on_row, on_workers=progress.on_workers, log=progress.log)
-    console.print(methods_table(result.methods, f"{len(result.rows)} runs in {escape(str(out))} (mean ± std per preset)"))
+    console.print(methods_table(result.methods, f"{len(result.rows)} runs in {escape(str(out))} ({TABLE_NOTE} per preset)"))
     print_skipped([row.evaluation for row in result.rows if row.evaluation is not None])
     print_summary(result, out)
 
