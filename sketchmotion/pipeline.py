@@ -370,7 +370,7 @@ def animate(
     model = build_motion_model(config.motion_kind, sketch, config.optim.num_frames, network, periodic=config.loop).to(device)
     generated = None
     if config.method == "video":  # generate, then fit: the clip is the target
-        from .guidance.sds import resize_frames
+        from .guidance.augment import resize_frames
         from .guidance.target import TargetVideoGuidance
 
         generated = generated_clip(config, sketch, device, log, components=components, folder=folder if resume else None)

@@ -47,7 +47,7 @@ def _run_dtype(config_dtype: str, dtype: str | torch.dtype | None) -> torch.dtyp
 
 def _unet_dtype(weights: torch.dtype, autocast: str | None) -> torch.dtype:
     """The UNet's compute dtype on CUDA for :attr:`GuidanceConfig.unet_autocast` (as
-    :func:`~sketchmotion.guidance.sds.unet_autocast_dtype` decides it on a bfloat16-capable GPU):
+    :func:`~sketchmotion.guidance.speed.unet_autocast_dtype` decides it on a bfloat16-capable GPU):
     ``bfloat16`` / ``float16`` autocast to that dtype, ``auto`` to bfloat16 for float32 weights."""
     if autocast == "bfloat16":
         return torch.bfloat16

@@ -26,7 +26,7 @@ import torch
 from ..errors import ConfigError, InputError
 from ..pretrained import TextToVideoComponents
 from .prior import classifier_free_guidance, letterbox, unletterbox, video_prior
-from .sds import resize_frames
+from .augment import resize_frames
 
 SAMPLERS = ("ddim", "dpm")
 """Values of :attr:`GenerationConfig.sampler`: diffusers' ``DDIMScheduler`` or ``DPMSolverMultistepScheduler``

@@ -27,6 +27,9 @@ w.r.t. the frames is exactly the SDS gradient) shifted so its VALUE is the monit
 
 All random draws (augmentation, timestep, posterior noise, noise) come from one
 :class:`SDSDraws`, drawn from the caller's ``torch.Generator`` in a fixed order.
+
+The augmentation (step 1) lives in :mod:`.augment` and the accelerator paths (autocast, SDPA
+attention, channels-last, ``torch.compile``) in :mod:`.speed`; their functions are re-exported here.
 """
 
 from __future__ import annotations
@@ -39,11 +42,18 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 import torch
-import torch.nn.functional as F
 
 from .. import names as _names
 from ..errors import ConfigError, InputError
 from ..pretrained import DEFAULT_TEXT_TO_VIDEO, TextToVideoComponents, load_text_to_video
+from .augment import (  # the step's augmentation lives in .augment; re-exported here for SDS's callers
+    _rand,
+    _randn,
+    _translation,
+    augment_frames,
+    resize_frames,
+    sample_augmentation,
+)
 from .base import GuidanceResult
 from .prior import (  # the model's math lives with the prior; re-exported here for SDS's callers
     PREDICTION_TYPES,
@@ -63,6 +73,7 @@ from .prior import (  # the model's math lives with the prior; re-exported here 
     video_latents_to_frames,
     video_prior,
 )
+from .speed import prepare_for_speed, unet_autocast_dtype, use_sdpa_attention  # the accelerator paths; re-exported
 
 VAE_CHUNK_MODES = _names.VAE_CHUNK_MODES
 """The named values of :attr:`GuidanceConfig.vae_chunk` (besides a chunk size)."""
@@ -175,153 +186,6 @@ def latent_surrogate(latents: torch.Tensor, gradient: torch.Tensor) -> torch.Ten
     Any tensor works in place of ``latents``: :meth:`SDSGuidance.guide` passes the augmented frames
     with the SDS gradient pulled back to them."""
     return (latents * gradient.detach()).sum()
-
-
-def _rand(shape: tuple[int, ...], generator: torch.Generator | None) -> torch.Tensor:
-    """``U[0, 1)`` float32 on the generator's device (CPU without one)."""
-    device = generator.device if generator is not None else torch.device("cpu")
-    return torch.rand(shape, generator=generator, device=device)
-
-
-def _randn(shape: tuple[int, ...], generator: torch.Generator | None) -> torch.Tensor:
-    device = generator.device if generator is not None else torch.device("cpu")
-    return torch.randn(shape, generator=generator, device=device)
-
-
-def _translation(dx: float, dy: float) -> torch.Tensor:
-    return torch.tensor([[1.0, 0.0, dx], [0.0, 1.0, dy], [0.0, 0.0, 1.0]], dtype=torch.float64)
-
-
-def sample_augmentation(
-    height: int,
-    width: int,
-    size: int | tuple[int, int],
-    *,
-    perspective: float = 0.5,
-    crop_scale: tuple[float, float] = (0.4, 1.0),
-    crop_ratio: tuple[float, float] = (1.0, 1.0),
-    generator: torch.Generator | None = None,
-) -> torch.Tensor:
-    """Draw one random perspective distortion followed by a resized crop, as a ``(3, 3)`` homography.
-
-    The matrix maps input pixels of a ``height x width`` frame to pixels of the ``size x size``
-    (or ``size = (out_height, out_width)``; the crop's aspect ratio is then ``crop_ratio`` times
-    ``out_width / out_height``, so nothing is stretched)
-    output in kornia's convention (pixel centres at integers), for
-    :func:`kornia.geometry.transform.warp_perspective`. Perspective: each corner moves inward by
-    ``U[0, perspective * side / 2)`` along x and y. Crop: area fraction ``U[crop_scale]``, log
-    aspect ratio ``U[log crop_ratio]``, position uniform inside the (distorted) frame, then
-    resized to ``size``. Draws 12 uniforms from ``generator``. Returns float32 (CPU).
-    """
-    from kornia.geometry.transform import get_perspective_transform
-
-    draws = _rand((12,), generator).double().cpu()
-    corners = torch.tensor([[0.0, 0.0], [width, 0.0], [width, height], [0.0, height]], dtype=torch.float64)
-    inward = torch.tensor([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]], dtype=torch.float64)
-    reach = torch.tensor([perspective * width / 2, perspective * height / 2], dtype=torch.float64)
-    moved = corners + inward * draws[:8].view(4, 2) * reach
-    # Pixel-edge coordinates here (the frame spans [0, W] x [0, H]); converted below.
-    persp = get_perspective_transform(corners[None], moved[None])[0].double()
-
-    area = (crop_scale[0] + (crop_scale[1] - crop_scale[0]) * draws[8]) * width * height
-    out_h, out_w = (size, size) if isinstance(size, int) else (int(size[0]), int(size[1]))
-    log_lo, log_hi = math.log(crop_ratio[0]), math.log(crop_ratio[1])
-    ratio = torch.exp(log_lo + (log_hi - log_lo) * draws[9]) * (out_w / out_h)
-    crop_w = torch.clamp((area * ratio).sqrt(), max=width)
-    crop_h = torch.clamp((area / ratio).sqrt(), max=height)
-    x0 = (width - crop_w) * draws[10]
-    y0 = (height - crop_h) * draws[11]
-    scale_x, scale_y = float(out_w / crop_w), float(out_h / crop_h)
-    crop = torch.tensor(
-        [[scale_x, 0.0, -float(x0) * scale_x], [0.0, scale_y, -float(y0) * scale_y], [0.0, 0.0, 1.0]],
-        dtype=torch.float64,
-    )
-    # Edge coordinates e relate to kornia's centre coordinates c by e = c + 0.5.
-    matrix = _translation(-0.5, -0.5) @ crop @ persp @ _translation(0.5, 0.5)
-    return (matrix / matrix[2, 2]).float()
-
-
-def augment_frames(frames: torch.Tensor, matrix: torch.Tensor, size: int | tuple[int, int]) -> torch.Tensor:
-    """Warp every frame ``(F, 3, H, W)`` by the same homography ``matrix (3, 3)`` to ``(F, 3, size, size)``
-    (``size = (height, width)``: to ``(F, 3, height, width)``).
-
-    Bilinear, white outside the frame; differentiable w.r.t. ``frames``.
-    """
-    from kornia.geometry.transform import warp_perspective
-
-    count = frames.shape[0]
-    batch = matrix.to(device=frames.device, dtype=frames.dtype).expand(count, 3, 3)
-    white = torch.ones(frames.shape[1], device=frames.device, dtype=frames.dtype)
-    shape = (size, size) if isinstance(size, int) else (int(size[0]), int(size[1]))
-    return warp_perspective(frames, batch, shape, padding_mode="fill", fill_value=white, align_corners=True)
-
-
-def resize_frames(frames: torch.Tensor, size: int | tuple[int, int]) -> torch.Tensor:
-    """``(F, 3, H, W)`` -> ``(F, 3, size, size)`` or ``(F, 3, *size)`` for ``size = (height, width)``
-    (bilinear, antialiased when shrinking); identity if equal."""
-    shape = (size, size) if isinstance(size, int) else (int(size[0]), int(size[1]))
-    if tuple(frames.shape[-2:]) == shape:
-        return frames
-    return F.interpolate(frames, size=shape, mode="bilinear", align_corners=False, antialias=True)
-
-
-def unet_autocast_dtype(setting: str, device: torch.device, weight_dtype: torch.dtype) -> torch.dtype | None:
-    """The ``torch.autocast`` dtype of the UNet call for :attr:`GuidanceConfig.unet_autocast` (None = no autocast).
-
-    ``auto``: bfloat16 on CUDA devices that support it when the weights are float32 (half-precision
-    weights already compute in half precision; autocasting them would copy every weight per call).
-    """
-    if setting == "off":
-        return None
-    if setting == "bfloat16":
-        return torch.bfloat16
-    if setting == "float16":
-        return torch.float16
-    if setting != "auto":
-        raise ConfigError(f"guidance: unet_autocast must be one of {', '.join(AUTOCASTS)}")
-    if device.type == "cuda" and weight_dtype == torch.float32 and torch.cuda.is_bf16_supported():
-        return torch.bfloat16
-    return None
-
-
-def use_sdpa_attention(module: Any) -> int:
-    """Give every attention layer of a diffusers ``module`` PyTorch's fused
-    ``scaled_dot_product_attention`` (``AttnProcessor2_0``) where it has the plain processor.
-
-    Returns how many layers were switched (0 when they already use SDPA, diffusers' default, or
-    the module has no attention processors). Custom processors are left alone.
-    """
-    processors = getattr(module, "attn_processors", None)
-    if not processors:
-        return 0
-    from diffusers.models.attention_processor import AttnProcessor, AttnProcessor2_0
-
-    plain = {name for name, processor in processors.items() if type(processor) is AttnProcessor}
-    if not plain:
-        return 0
-    module.set_attn_processor({name: AttnProcessor2_0() if name in plain else processor for name, processor in processors.items()})
-    return len(plain)
-
-
-def prepare_for_speed(
-    unet: Any, vae: Any, *, channels_last: bool = False, compile: bool = False, compile_mode: str | None = None,
-    compile_backend: str = "inductor",
-) -> None:
-    """The accelerator paths of the frozen prior, applied in place: SDPA attention, channels-last conv
-    weights (only 4-D parameters are converted; the UNet's temporal Conv3d keep theirs) and
-    ``nn.Module.compile`` of the UNet and the VAE encoder (the modules keep their structure and
-    state-dict keys). Idempotent: components shared by several runs are prepared once."""
-    for module in (unet, vae):
-        use_sdpa_attention(module)
-        if channels_last:  # Module.to(memory_format=...) refuses the UNet's 5-D temporal convolutions
-            for param in module.parameters():
-                if param.dim() == 4:
-                    param.data = param.data.contiguous(memory_format=torch.channels_last)
-    if compile:
-        kwargs = {"backend": compile_backend, **({"mode": compile_mode} if compile_mode else {})}
-        for module in (unet, vae.encoder):
-            if getattr(module, "_compiled_call_impl", None) is None:
-                module.compile(**kwargs)
 
 
 # ----------------------------------------------------------------------------------------------
