@@ -3,7 +3,7 @@
 :func:`shape_geometry` turns one ``<path>``, ``<line>``, ``<polyline>``, ``<polygon>``, ``<rect>``,
 ``<circle>`` or ``<ellipse>`` (its tag and attributes) into subpaths in the element's own user
 units (no transform applied) and the notes it gives rise to (unreadable lengths, shapes of zero
-size); the walker in :mod:`sketchmotion.svg.reader` records the notes and applies the transforms.
+size); the walker in :mod:`sketchmotion.svg.walker` records the notes and applies the transforms.
 Lines become cubics exactly; rectangle corners, circles and ellipses are quarter
 :class:`~sketchmotion.svg.curves.EllipticalArc` pieces (split finely enough when assembled).
 """
