@@ -102,16 +102,19 @@ def run_values(row, models: EvalModels) -> dict[str, Any] | None:
     evaluation = row.evaluation
     motion = evaluation.motion or {}
     judged = motion.get("vocabulary") if isinstance(motion.get("vocabulary"), dict) else None
+    alignment = evaluation.text_to_video_alignment
     try:
         model, processor = models.get("xclip")
     except ModelNotFoundError:  # skipped, as eval skips it (its reason is in the run's evaluation)
         top1 = None
-    else:
+    else:  # the judge loaded now (the shipped one) scores every run, also those an earlier start ran
         scores = text_to_video_alignments(model, processor, list(PROMPTS), load_result(row.run_dir).frames, XCLIP_FRAMES)
         top1 = float(PROMPTS[max(range(len(PROMPTS)), key=scores.__getitem__)] == row.prompt)
+        if row.prompt in PROMPTS:
+            alignment = scores[PROMPTS.index(row.prompt)]  # = text_to_video_alignment (one pass, same cosine)
     return {
         "name": row.name, "prompt": row.prompt, "seed": row.seed, "seconds": row.seconds,
-        "consistency": evaluation.sketch_to_video_consistency, "alignment": evaluation.text_to_video_alignment,
+        "consistency": evaluation.sketch_to_video_consistency, "alignment": alignment,
         "judge_accuracy": None if judged is None else float(judged.get("best") == row.prompt),
         "xclip_top1": top1,
         **{key: motion.get(key) for key in ("length_change", "arap_energy", "jitter")},
