@@ -115,7 +115,8 @@ def run_values(row, models: EvalModels) -> dict[str, Any] | None:
     return {
         "name": row.name, "prompt": row.prompt, "seed": row.seed, "seconds": row.seconds,
         "consistency": evaluation.sketch_to_video_consistency, "alignment": alignment,
-        "judge_accuracy": None if judged is None else float(judged.get("best") == row.prompt),
+        "judge_accuracy": None if judged is None else float(  # as bench/toy_prior.py: best, and over its threshold
+            judged.get("best") == row.prompt and float(judged.get("scores", {}).get(row.prompt, 0.0)) >= 1.0),
         "xclip_top1": top1,
         **{key: motion.get(key) for key in ("length_change", "arap_energy", "jitter")},
     }
