@@ -240,6 +240,18 @@ def main(argv: list[str] | None = None) -> None:
         text, numbers = table(runs, members, presets)
         report["tables"][group] = numbers
         print(f"### {group} (mean [95 % bootstrap interval over runs])\n\n{text}\n", flush=True)
+    if judged:  # the motion judge's accuracy per prompt and preset (issue 27's per-prompt rows; `paper` = the toy's defaults)
+        lines = ["| prompt | " + " | ".join(presets) + " |", "|---|" + "---|" * len(presets)]
+        per_prompt: dict[str, dict[str, float]] = {}
+        for prompt in prompts:
+            cells = []
+            for preset in presets:
+                values = _finite(run["judge_accuracy"] for run in runs.get(preset, []) if run["prompt"] == prompt)
+                per_prompt.setdefault(prompt, {})[preset] = sum(values) / len(values) if values else float("nan")
+                cells.append(f"{sum(values) / len(values):.0%} of {len(values)}" if values else "—")
+            lines.append(f"| {prompt} | " + " | ".join(cells) + " |")
+        report["judge_accuracy_per_prompt"] = per_prompt
+        print("### the motion judge's accuracy per prompt\n\n" + "\n".join(lines) + "\n", flush=True)
     if not judged:
         print("judge accuracy: the evaluation recorded no motion.vocabulary (no model-free motion judge in this tree); "
               "X-CLIP top-1 is the toy X-CLIP's zero-shot reading of the same runs", flush=True)
