@@ -206,7 +206,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{len(drawings)} drawings x {len(prompts)} prompts x {args.seeds} seeds x {len(presets)} presets = {total} runs "
           f"into {args.out}", flush=True)
 
-    settings = AblationSettings(presets=presets, steps=args.steps, model=TOY_MODEL, device=args.device, local_files_only=True)
+    settings = AblationSettings(presets=presets, steps=args.steps, model=TOY_MODEL, device=args.device, local_files_only=True,
+                                keep_checkpoints=False)  # ablate --drop-checkpoints: 288 kept checkpoints were 58 GB
     models = EvalModels(settings.clip_model, settings.xclip_model, args.device, True)
     start = time.time()
     done = [0]

@@ -16,6 +16,7 @@ from .batch_cmd import (
     Executor,
     ExecutorOption,
     GpusOption,
+    DropCheckpointsOption,
     RayAddressOption,
     WorkersOption,
     executor_options,
@@ -49,6 +50,7 @@ def ablate(
     workers: WorkersOption = None,
     ray_address: RayAddressOption = None,
     gpus_per_run: GpusOption = None,
+    drop_checkpoints: DropCheckpointsOption = False,
 ) -> None:
     """Animate every sketch of MANIFEST with each preset, score every run and print mean ± std per preset.
 
@@ -67,7 +69,7 @@ def ablate(
     settings = AblationSettings(
         presets=split_presets(presets), steps=steps, num_frames=frames, render_size=size, model=model, device=device.value,
         motion_kind=motion.value, regularizer_schedule=schedule.value, optimizer=optimizer.value, fit=fit.value, seed=seed,
-        clip_model=clip_model, xclip_model=xclip_model, local_files_only=local_files_only,
+        clip_model=clip_model, xclip_model=xclip_model, local_files_only=local_files_only, keep_checkpoints=not drop_checkpoints,
     )
     plan_runs(read_manifest(manifest, require=("sketch", "prompt")), out, settings)  # bad input fails before any output
     models = EvalModels(settings.clip_model, settings.xclip_model, device.value, local_files_only)

@@ -27,6 +27,7 @@ WorkersOption = Annotated[Optional[int], typer.Option(metavar="N", help="Ray wor
 RayAddressOption = Annotated[Optional[str], typer.Option("--ray-address", metavar="auto|HOST:PORT", help="Join a running Ray cluster (auto: this machine's); default: a new one.", show_default=False, rich_help_panel=EXECUTOR)]
 GpusOption = Annotated[Optional[float], typer.Option("--gpus-per-run", metavar="G", help="GPUs each Ray worker reserves (default 1 with GPUs, else 0).", min=0, show_default=False, rich_help_panel=EXECUTOR)]
 CpusOption = Annotated[float, typer.Option("--cpus-per-run", metavar="N", help="CPUs each Ray worker reserves (and its torch threads).", min=0.1, rich_help_panel=EXECUTOR)]
+DropCheckpointsOption = Annotated[bool, typer.Option("--drop-checkpoints", metavar="", help="Delete each finished run's checkpoint.pt (~200 MB a run).", rich_help_panel=RUN)]
 RetriesOption = Annotated[int, typer.Option(metavar="N", help="Ray: resubmissions of a run whose worker died (it resumes).", min=0, rich_help_panel=EXECUTOR)]
 
 
@@ -150,6 +151,7 @@ def batch(
     evaluate: Annotated[bool, typer.Option("--eval", metavar="", help="Score every finished run (CLIP, X-CLIP, motion metrics).", rich_help_panel=EVALUATION)] = False,
     clip_model: Annotated[Optional[str], typer.Option("--clip-model", metavar="ID|DIR", help="CLIP model of --eval (default: toy with --model toy).", show_default=False, rich_help_panel=EVALUATION)] = None,
     xclip_model: Annotated[Optional[str], typer.Option("--xclip-model", metavar="ID|DIR", help="X-CLIP model of --eval (default: toy with --model toy).", show_default=False, rich_help_panel=EVALUATION)] = None,
+    drop_checkpoints: DropCheckpointsOption = False,
 ) -> None:
     """Animate every (sketch, prompt, preset, seed) of MANIFEST, one run folder each, and list them in DIR/results.jsonl.
 
@@ -173,6 +175,7 @@ def batch(
         optimizer=optimizer.value, fit=fit.value, seed=seed, canvas_size=canvas, fps=fps,
         overrides={key: value for key, value in overrides.items() if value is not None}, evaluate=evaluate,
         clip_model=clip_model, xclip_model=xclip_model, local_files_only=True if offline else None,
+        keep_checkpoints=not drop_checkpoints,
     )
     plan_runs(read_manifest(manifest, require=("sketch", "prompt")), out, settings)  # bad input fails before any output
     with BatchProgress() as progress:

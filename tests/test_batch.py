@@ -97,6 +97,26 @@ def test_local_batch_rows_a_corrupt_sketch_as_failed_and_skips_finished_runs_nex
     assert os.stat(Path(done["run_dir"]) / "animation.npz").st_mtime_ns == stamp
 
 
+def test_drop_checkpoints_deletes_each_finished_runs_checkpoint_and_the_run_still_counts_as_finished(tiny_model, tmp_path):
+    manifest = _manifest(tmp_path, "arc", "arc2")
+    out = tmp_path / "out"
+    args = ["batch", manifest, "--out", out, "--model", tiny_model, "--steps", 2, "--frames", 8, "--size", 64, "--device", "cpu"]
+    kept = _cli(*args)
+    assert kept.exit_code == 0, kept.output
+    run_dirs = [Path(row["run_dir"]) for row in _rows(out)]
+    assert all((run_dir / "checkpoint.pt").is_file() for run_dir in run_dirs)  # the default keeps them (resumable)
+
+    dropped = _cli(*args, "--drop-checkpoints")  # finished runs: skipped, and their checkpoints deleted
+    assert dropped.exit_code == 0, dropped.output
+    assert "0 animated, 0 resumed, 2 finished earlier" in dropped.stdout
+    assert not any((run_dir / "checkpoint.pt").exists() for run_dir in run_dirs)
+    assert all((run_dir / "animation.npz").is_file() for run_dir in run_dirs)
+
+    again = _cli(*args)  # still finished without a checkpoint: recognised by animation.npz, not run again
+    assert again.exit_code == 0, again.output
+    assert "0 animated, 0 resumed, 2 finished earlier" in again.stdout and [row["status"] for row in _rows(out)] == ["skipped"] * 2
+
+
 def test_local_ctrl_c_stops_cleanly_and_the_next_start_resumes(tiny_model, tmp_path):
     manifest = _manifest(tmp_path, "arc")
     out = tmp_path / "out"

@@ -64,6 +64,11 @@ class BatchSettings:
     local_files_only: bool | None = None
     preview: bool = True
     """Write ``animation.svg`` (animated SVG) into each run folder to look at the result."""
+    keep_checkpoints: bool = True
+    """Keep each finished run's ``checkpoint.pt`` (what ``animate --resume RUN --steps N`` continues
+    from). False deletes it once the run is done (a skipped run's too): a LiveSketch checkpoint holds
+    the network and both Adam moments, ~200 MB for a 64-point drawing at 8 frames, so a 288-run
+    ablation keeps ~58 GB. Finished runs are recognised by ``animation.npz``, not by the checkpoint."""
 
     def __post_init__(self) -> None:
         clip, xclip = default_judges(self.model)

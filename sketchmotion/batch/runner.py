@@ -10,7 +10,7 @@ from typing import Any, Callable
 
 from ..errors import Interrupted, MissingDependencyError
 from ..evaluation.records import read_manifest
-from ..runs.folder import RunStatus
+from ..runs.folder import RunFolder, RunStatus
 from .plan import BatchRun, BatchSettings, plan_runs, run_state
 from .results import DONE, FAILED, RESULTS_NAME, SKIPPED, BatchRow, ResultsFile
 from .worker import WorkerState, skipped_row
@@ -143,6 +143,8 @@ def _run(runs, finished_earlier, out_dir, settings, options, on_start, on_row, o
     todo = []
     for run in runs:
         if run.index in finished_earlier:
+            if not settings.keep_checkpoints:  # as the worker does after a run: a finished run needs no checkpoint
+                RunFolder(run.run_dir).remove_checkpoint()
             finished(skipped_row(run), run)
         else:
             todo.append(run)

@@ -550,6 +550,15 @@ class RunFolder:
         """Append one event to ``attempts.jsonl``: one line in one write, flushed to disk (a log, so not atomic-renamed)."""
         append_json_line(self.attempts_path, event)
 
+    def remove_checkpoint(self) -> bool:
+        """Delete ``checkpoint.pt`` when it is a regular file (never a link or a folder of that name).
+        Returns whether one was deleted."""
+        path = self.checkpoint_path
+        if path.is_file() and not path.is_symlink():
+            path.unlink()
+            return True
+        return False
+
     def remove_results(self) -> None:
         """Delete what another configuration left (animation, checkpoint, history, cached scores, preview).
 
