@@ -526,7 +526,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                              f"Train the toy {kind} (the one shipped in sketchmotion/pretrained/toy_{kind.lower().replace('-', '')}) "
                              "into DIR; its checkpoint goes to DIR.state/.", seed=seed, derived=False)
         judge.add_argument("--steps", type=int, default=None, help="steps of the run (default 1500 for CLIP, 4800 for X-CLIP)")
-        judge.add_argument("--clips", type=int, default=None, help="training clips (default 8000 for X-CLIP, 4000 for CLIP)")
+        judge.add_argument("--clips", type=int, default=None, help="training clips (default 16000 for X-CLIP, 4000 for CLIP)")
         judge.add_argument("--minutes", type=float, default=None,
                            help="stop this sitting at a checkpoint after N minutes (continue with --resume)")
         judge.add_argument("--until-step", type=int, default=None, help="stop this sitting at a checkpoint after step N")

@@ -81,11 +81,12 @@ class JudgeTrainConfig:
 
 
 def xclip_config(**overrides: Any) -> JudgeTrainConfig:
-    """The toy X-CLIP's run: 8,000 clips; each frame one 64 px patch (a linear embedding of the whole
+    """The toy X-CLIP's run: 16,000 clips; each frame one 64 px patch (a linear embedding of the whole
     frame: a from-scratch ViT with 16 px patches had not learned where a drawing is after 300 steps,
-    the whole-frame embedding learns it at once); the text side fixed for its first 1,200 of 4,800 steps
-    (held-out top-1 0.875 after 2,400 steps, 0.865 after 4,800 on the 96 clips of its check; 0.87 on 432 more)."""
-    base = JudgeTrainConfig(steps=4800, train_clips=8000, lr=1e-3, warmup=50, text_frozen_steps=1200)
+    the whole-frame embedding learns it at once); the text side fixed for its first 1,200 of 4,800 steps.
+    Held-out zero-shot top-1 on 432 clips of the held-out drawings (three seeded sets of 144): 0.840
+    with 8,000 clips and 2,400 steps, 0.868 with 8,000 and 4,800, 0.900 with 16,000 and 4,800 (shipped)."""
+    base = JudgeTrainConfig(steps=4800, train_clips=16000, lr=1e-3, warmup=50, text_frozen_steps=1200)
     return replace(base, **overrides)
 
 
