@@ -271,8 +271,14 @@ def main() -> None:
         report["vocabulary"] = {}
         for method in args.methods.split(","):
             settings = {} if method == "sds" else {"method": method}
-            rows = [run_one(components, drawing, motion, seed, settings)
-                    for drawing in drawings for motion in prompts for seed in seeds]
+            rows = []
+            for drawing in drawings:
+                for motion in prompts:
+                    for seed in seeds:
+                        rows.append(run_one(components, drawing, motion, seed, settings))
+                        row = rows[-1]
+                        print(f"  {method} {row['sketch']} {row['prompt']!r} seed {seed}: read as {row['judged']!r} "
+                              f"(own score {row['own_score']:.2f}), {row['seconds']:.0f} s", flush=True)
             report["vocabulary"][method] = rows
             print(vocabulary_table(method, rows) + "\n", flush=True)
     local = [motion for motion in prompts if motion.kind in LOCAL_KINDS]
