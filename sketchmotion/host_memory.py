@@ -48,7 +48,7 @@ def keep_freed_memory() -> bool:
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
         mallopt = libc.mallopt
-        gnu_get_libc_version = libc.gnu_get_libc_version  # glibc only: musl has mallopt as a stub
+        gnu_get_libc_version = libc.gnu_get_libc_version  # glibc only: musl's mallopt does nothing
     except (OSError, AttributeError):
         return False
     del gnu_get_libc_version

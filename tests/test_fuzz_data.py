@@ -51,6 +51,18 @@ def _set(data, path, value):
     node[path[-1]] = value
 
 
+def _mutated(base, mutations):
+    """A deep copy of the JSON value ``base`` with each ``(path, value)`` set (a path the earlier
+    mutations made unreachable is skipped)."""
+    data = json.loads(json.dumps(base))
+    for path, value in mutations:
+        try:
+            _set(data, path, value)
+        except (KeyError, IndexError, TypeError):
+            continue
+    return data
+
+
 _SKETCH = synthetic_sketch()
 _HEADER = json.loads(valid_header(_SKETCH))
 _HEADER_PATHS = sorted({path for path in _leaf_paths(_HEADER) if "points" not in path or len(path) <= 3}, key=repr)
@@ -60,12 +72,7 @@ _HEADER_PATHS = sorted({path for path in _leaf_paths(_HEADER) if "points" not in
 @given(mutations=st.lists(st.tuples(st.sampled_from(_HEADER_PATHS), JSON_VALUES), min_size=1, max_size=3),
        frames=st.sampled_from([0, 1, 2, 129]), dtype=st.sampled_from(["<f4", "<f8", "<i4", "|u1", "<U3", "|b1", ">f4", "<c8"]))
 def test_fuzz_animation_files_load_valid_or_refused(tmp_path_factory, mutations, frames, dtype):
-    data = json.loads(json.dumps(_HEADER))
-    for path, value in mutations:
-        try:
-            _set(data, path, value)
-        except (KeyError, IndexError, TypeError):
-            continue
+    data = _mutated(_HEADER, mutations)
     file = tmp_path_factory.mktemp("fuzz") / "a.npz"
     np.savez(file, points=np.zeros((frames, _SKETCH.num_points, 2)).astype(dtype), header=np.array(json.dumps(data)))
     try:
@@ -128,12 +135,7 @@ _CONFIG_PATHS = sorted(set(_leaf_paths(_CONFIG)), key=repr)
 @FUZZ
 @given(mutations=st.lists(st.tuples(st.sampled_from(_CONFIG_PATHS), JSON_VALUES), min_size=1, max_size=4))
 def test_fuzz_config_json_loads_checked_or_refused(tmp_path_factory, mutations):
-    data = json.loads(json.dumps(_CONFIG))
-    for path, value in mutations:
-        try:
-            _set(data, path, value)
-        except (KeyError, IndexError, TypeError):
-            continue
+    data = _mutated(_CONFIG, mutations)
     file = tmp_path_factory.mktemp("config") / "config.json"
     file.write_text(json.dumps(data))
     try:

@@ -133,6 +133,8 @@ def _run(runs, finished_earlier, out_dir, settings, options, on_start, on_row, o
     rows: dict[int, BatchRow] = {}
 
     def finished(row: BatchRow, run: BatchRun) -> None:
+        if row.status in (DONE, SKIPPED) and not settings.keep_checkpoints:  # animation.npz marks it finished
+            RunFolder(run.run_dir).remove_checkpoint()
         rows[run.index] = row
         results.append(row)
         if on_row is not None:
@@ -143,8 +145,6 @@ def _run(runs, finished_earlier, out_dir, settings, options, on_start, on_row, o
     todo = []
     for run in runs:
         if run.index in finished_earlier:
-            if not settings.keep_checkpoints:  # as the worker does after a run: a finished run needs no checkpoint
-                RunFolder(run.run_dir).remove_checkpoint()
             finished(skipped_row(run), run)
         else:
             todo.append(run)

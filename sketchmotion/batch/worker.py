@@ -232,8 +232,6 @@ class RunWorker:
                 return RunOutcome(run, interrupted=True)
             except Exception as exc:
                 error = f"evaluation: {one_line(exc)}"
-        if error is None and not self.settings.keep_checkpoints:
-            folder.remove_checkpoint()  # finished: animation.npz says so; the checkpoint only served a resume
         attempts = sum(1 for event in folder.attempts() if event.get("event") == "start" and event.get("session") == session)
         status = FAILED if error is not None else SKIPPED if mode is RunStatus.SKIPPED else DONE
         row = _row(run, status, mode, worker=self.name, seconds=time.perf_counter() - started, steps=run.steps,

@@ -40,6 +40,7 @@ import torch.nn.functional as F
 from ..errors import InputError
 from ..io import atomic_path
 from ..toy_prior.data import load_shapes
+from ..toy_prior.train import portable_path
 from ..toy_prior.vocabulary import MAX_TOKENS, PROMPTS
 from .data import JudgeClips, judge_clips, normalised_pixels
 from .models import JUDGE_SIZE, NORMALISATION, build_judge_tokenizer, build_toy_clip, build_toy_xclip, save_judge
@@ -243,20 +244,10 @@ def load_checkpoint(path: Path, config: JudgeTrainConfig) -> dict[str, Any]:
 
 
 def portable_config(config: JudgeTrainConfig) -> dict[str, Any]:
-    """``asdict(config)`` with ``sources`` relative to this checkout (``examples``,
-    ``../shared/sketches/...``) where they lie in or beside it: a judge's record names no path of
-    the machine that trained it (as the toy prior's record does)."""
-    root = Path(__file__).resolve().parents[2]
-
-    def portable(path: str) -> str:
-        resolved = Path(path).resolve()
-        for base, prefix in ((root, ""), (root.parent, "../")):
-            if resolved.is_relative_to(base):
-                return prefix + resolved.relative_to(base).as_posix()
-        return path
-
+    """``asdict(config)`` with ``sources`` made :func:`~sketchmotion.toy_prior.train.portable_path`
+    (as the toy prior's record does)."""
     data = asdict(config)
-    data["sources"] = [portable(p) for p in data["sources"]]
+    data["sources"] = [portable_path(p) for p in data["sources"]]
     return data
 
 

@@ -261,23 +261,23 @@ def save_model(folder: Path, vae, unet, text_encoder, scheduler, config: TrainCo
     return folder
 
 
-def portable_config(config: TrainConfig) -> dict:
-    """``asdict(config)`` with the folders (``sources``, ``init``) written relative to this checkout
-    (``examples``, ``../shared/sketches/...``) where they lie in or beside it: a model's record names
-    no path of the machine that trained it."""
+def portable_path(path: str) -> str:
+    """``path`` relative to this checkout (``examples``, ``../shared/sketches/...``) where it lies in
+    or beside it, else unchanged: a trained model's record names no path of the machine that trained it."""
     root = Path(__file__).resolve().parents[2]
+    resolved = Path(path).resolve()
+    for base, prefix in ((root, ""), (root.parent, "../")):
+        if resolved.is_relative_to(base):
+            return prefix + resolved.relative_to(base).as_posix()
+    return path
 
-    def portable(path: str) -> str:
-        resolved = Path(path).resolve()
-        for base, prefix in ((root, ""), (root.parent, "../")):
-            if resolved.is_relative_to(base):
-                return prefix + resolved.relative_to(base).as_posix()
-        return path
 
+def portable_config(config: TrainConfig) -> dict:
+    """``asdict(config)`` with the folders (``sources``, ``init``) made :func:`portable_path`."""
     data = asdict(config)
-    data["sources"] = [portable(p) for p in data["sources"]]
+    data["sources"] = [portable_path(p) for p in data["sources"]]
     if data["init"] is not None:
-        data["init"] = portable(data["init"])
+        data["init"] = portable_path(data["init"])
     return data
 
 
