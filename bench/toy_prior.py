@@ -81,8 +81,12 @@ def correct(motion, last: dict[str, float]) -> tuple[bool, float]:
     return motion.sign * ratio > 0, last["scale"]
 
 
+MODEL = [TOY_MODEL]
+"""The prior every run uses (``--model``: the shipped toy, or a toy-layout folder such as a candidate)."""
+
+
 def run_one(components, sketch: Path, motion, seed: int, settings: dict) -> dict:
-    base = RunConfig(sketch=str(sketch), prompt=motion.prompt, model=TOY_MODEL, device="cpu")
+    base = RunConfig(sketch=str(sketch), prompt=motion.prompt, model=MODEL[0], device="cpu")
     given = {"optim.seed": seed, "optim.checkpoint_every": 10**6, **settings}
     config = base.with_overrides(given)
     config, _ = apply_model_defaults(config, given=given, preset_chosen="preset" in settings)
@@ -252,12 +256,14 @@ def main() -> None:
     parser.add_argument("--no-prior-check", action="store_true", help="skip part 0")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--model", default=TOY_MODEL, help="the prior: 'toy' (shipped) or a toy-layout folder (a candidate)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     grids = set(args.grid.split(","))
     if "all" in grids:
         grids |= {"vocabulary", "presets", "settings"}
-    components = load_text_to_video(TOY_MODEL, device="cpu")
+    MODEL[0] = args.model
+    components = load_text_to_video(args.model, device="cpu")
     drawings = [find_drawing(name) for name in args.drawings.split(",")]
     prompts = choose_prompts(args.prompts)
     seeds = range(args.seeds)

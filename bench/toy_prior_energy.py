@@ -46,9 +46,10 @@ def main() -> None:
     parser.add_argument("--drawings", default="heart.svg,fish_scaled1.svg,house-door-fill.svg")
     parser.add_argument("--prompts", default="moving right,swaying,waving,flapping,bouncing")
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--model", default=TOY_MODEL, help="the prior: 'toy' (shipped) or a toy-layout folder (a candidate)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    components = load_text_to_video(TOY_MODEL, device="cpu")
+    components = load_text_to_video(args.model, device="cpu")
     shapes = {shape.name: shape for shape in load_shapes([f for f in FOLDERS if f.is_dir()], held_out=True)}
     prompts = list(PROMPTS) + [""]
     chosen = [p.strip() for p in args.prompts.split(",") if p.strip()]

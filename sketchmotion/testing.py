@@ -391,7 +391,7 @@ def _train_config(args: argparse.Namespace, **defaults: Any):
 
     if args.threads:
         torch.set_num_threads(args.threads)
-    given = {name: getattr(args, name) for name in ("steps", "lr", "warmup", "local_weight", "eval_every", "eval_clips", "batch", "checkpoint_every") if getattr(args, name) is not None}
+    given = {name: getattr(args, name) for name in ("steps", "lr", "warmup", "local_weight", "local_amplitude_floor", "eval_every", "eval_clips", "batch", "checkpoint_every") if getattr(args, name) is not None}
     if args.clips is not None:
         given["train_clips"] = args.clips
     if args.sources:
@@ -485,6 +485,8 @@ def _training_options(command: argparse.ArgumentParser, *, steps: int, lr: float
     command.add_argument("--lr", type=float, default=None, help=f"peak learning rate (default {lr:g})")
     command.add_argument("--warmup", type=int, default=None, help="warm-up steps")
     command.add_argument("--local-weight", type=float, default=None, help="weight of each local motion in the clip mix (default 2)")
+    command.add_argument("--local-amplitude-floor", type=float, default=None,
+                         help="local motions' magnitudes times U[FLOOR, 1]: clips from barely moving to full (default 1: full only)")
     command.add_argument("--eval-every", type=int, default=None, help="steps between held-out checks (default 300)")
     command.add_argument("--eval-clips", type=int, default=None, help="held-out clips of the check (default 96)")
     command.add_argument("--batch", type=int, default=None, help="clips per step (default 24)")

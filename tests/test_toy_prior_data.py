@@ -284,3 +284,21 @@ def test_resume_without_a_run_is_a_one_line_error(tmp_path, capsys):
         assert main([command, str(tmp_path / "toy"), "--resume"]) == 2
         assert "nothing to resume" in capsys.readouterr().err
     assert not (tmp_path / "toy").exists()
+
+
+def test_the_local_amplitude_floor_spans_barely_moving_to_full_and_leaves_the_default_draws_alone():
+    """``--local-amplitude-floor F``: a local motion's magnitude times U[F, 1] (one more draw, local
+    kinds only); at the default 1.0 every clip is drawn exactly as before."""
+    from sketchmotion.toy_prior.data import AMPLITUDES, make_clips, sample_amount
+
+    sway, left = motion_of("swaying"), motion_of("moving left")
+    full = sample_amount(sway, 4000, torch.Generator().manual_seed(3))
+    floored = sample_amount(sway, 4000, torch.Generator().manual_seed(3), local_floor=0.25)
+    low, high = AMPLITUDES["sway"]
+    assert full.min() >= low and full.max() <= high
+    assert floored.min() < 0.3 * low and floored.max() > 0.9 * high and floored.min() >= 0.25 * low
+    assert torch.equal(sample_amount(left, 50, torch.Generator().manual_seed(3), local_floor=0.25),
+                       sample_amount(left, 50, torch.Generator().manual_seed(3)))  # whole-drawing motions untouched
+    same = [make_clips([], 12, num_frames=4, size=32, generator=torch.Generator().manual_seed(5), **extra)
+            for extra in ({}, {"local_floor": 1.0})]
+    assert torch.equal(same[0][0], same[1][0]) and torch.equal(same[0][1], same[1][1])

@@ -32,7 +32,7 @@ from typing import Sequence
 import numpy as np
 import torch
 
-from ..geometry.deformations import deform, similarity_affines
+from ..geometry.deformations import LOCAL_KINDS, deform, similarity_affines
 from ..render import rasterize
 from ..svg.reader import load_sketch
 from ..svg.sketch import Sketch
@@ -114,11 +114,19 @@ def _range(motion: Motion) -> tuple[float, float]:
     return AMPLITUDES[motion.kind]
 
 
-def sample_amount(motion: Motion, count: int, generator: torch.Generator) -> torch.Tensor:
-    """``(count,)`` magnitudes of ``motion`` drawn uniformly from :data:`AMPLITUDES`."""
+def sample_amount(motion: Motion, count: int, generator: torch.Generator, local_floor: float = 1.0) -> torch.Tensor:
+    """``(count,)`` magnitudes of ``motion`` drawn uniformly from :data:`AMPLITUDES`.
+
+    ``local_floor < 1``: a local motion's magnitude is further multiplied by a factor drawn
+    uniformly from ``[local_floor, 1]`` (clips from barely moving to the full motion, so that the
+    prior learns the way from the still drawing toward it, where SDS starts; one more draw of the
+    generator for local motions only, so ``1.0`` draws exactly what it always did)."""
     low, high = _range(motion)
     u = torch.rand(count, generator=generator, dtype=torch.float64)
-    return (low + (high - low) * u).float()
+    amount = low + (high - low) * u
+    if local_floor < 1.0 and motion.kind in LOCAL_KINDS:
+        amount = amount * (local_floor + (1.0 - local_floor) * torch.rand(count, generator=generator, dtype=torch.float64))
+    return amount.float()
 
 
 def motion_clip(motion: Motion, points: torch.Tensor, amount: torch.Tensor, num_frames: int) -> torch.Tensor:
@@ -150,10 +158,11 @@ def place(shape: SketchShape, generator: torch.Generator) -> tuple[torch.Tensor,
     return placed, centre, widths.clamp(1.0, MAX_WIDTH)
 
 
-def clip_points(shape: SketchShape, motion: Motion, num_frames: int, generator: torch.Generator):
-    """One clip's control points ``(F, P, 2)`` canvas px and its segment widths ``(S,)``."""
+def clip_points(shape: SketchShape, motion: Motion, num_frames: int, generator: torch.Generator, local_floor: float = 1.0):
+    """One clip's control points ``(F, P, 2)`` canvas px and its segment widths ``(S,)``
+    (``local_floor``: see :func:`sample_amount`)."""
     placed, _, widths = place(shape, generator)
-    amount = sample_amount(motion, 1, generator)
+    amount = sample_amount(motion, 1, generator, local_floor)
     return motion_clip(motion, placed[None], amount, num_frames)[0], widths
 
 
@@ -243,8 +252,10 @@ def make_clips(
     scene_fraction: float = SCENE_FRACTION,
     motions: Sequence[Motion] = MOTIONS,
     weights: Sequence[float] | None = None,
+    local_floor: float = 1.0,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """``count`` clips, motion classes in proportion to ``weights`` (balanced when None).
+    """``count`` clips, motion classes in proportion to ``weights`` (balanced when None); local
+    motions' magnitudes scaled by ``[local_floor, 1]`` (:func:`sample_amount`).
 
     Returns ``(coverage (count, F, size, size) uint8 0-255, labels (count,) long)`` (labels index
     ``motions``). A clip's drawing is a scene of 2-3 drawings with probability ``scene_fraction``,
@@ -270,7 +281,7 @@ def make_clips(
             shape = scene_of([one() for _ in range(int(torch.randint(2, 4, (1,), generator=generator)))], generator)
         else:
             shape = one()
-        points, widths = clip_points(shape, motions[int(labels[clip_idx])], num_frames, generator)
+        points, widths = clip_points(shape, motions[int(labels[clip_idx])], num_frames, generator, local_floor)
         ink = render_clip(points, shape.segments, widths, size)
         coverage[clip_idx] = (ink * 255).round().to(torch.uint8)
     return coverage, labels

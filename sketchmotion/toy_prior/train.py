@@ -56,6 +56,9 @@ class TrainConfig:
     local_weight: float = 2.0
     """Weight of each local motion (sway, wave, flap, bounce) against 1 for each whole-drawing one
     in the clip mix (2.0: half of the clips are local)."""
+    local_amplitude_floor: float = 1.0
+    """Local motions' magnitudes times a factor drawn from [floor, 1] (1.0: the full ranges only;
+    below 1 the clips run from barely moving to the full motion, see :func:`.data.sample_amount`)."""
     vae_steps: int = 400
     vae_batch: int = 16
     vae_lr: float = 2e-3
@@ -310,7 +313,8 @@ def _prepare_data(config: TrainConfig, vae, generator: torch.Generator, log) -> 
     log(f"drawings: {len(shapes)} for training, {len(held_out)} held out ({', '.join(s.name for s in held_out)})")
     start = time.time()
     clip = dict(num_frames=config.num_frames, size=config.size, generator=generator)
-    coverage, labels = _clips_on_one_thread(shapes, config.train_clips, weights=_motion_weights(config), **clip)
+    floor = {"local_floor": config.local_amplitude_floor} if config.local_amplitude_floor < 1.0 else {}
+    coverage, labels = _clips_on_one_thread(shapes, config.train_clips, weights=_motion_weights(config), **floor, **clip)
     eval_coverage, eval_labels = _clips_on_one_thread(held_out or shapes, config.eval_clips, random_fraction=0.0, **clip)
     log(f"clips: {len(labels)} training, {len(eval_labels)} held out, in {time.time() - start:.0f} s")
     data: dict = {}
@@ -370,7 +374,8 @@ def saved_config(out: str | Path) -> TrainConfig:
 def _check_resumable(saved: str, config: TrainConfig) -> None:
     """Refuse to resume a run under other settings (only :data:`_RUN_ONLY` fields may differ)."""
     old, new = json.loads(saved), json.loads(config_json(config))
-    changed = [name for name in new if name not in _RUN_ONLY and old.get(name) != new[name]]
+    default = json.loads(config_json(TrainConfig()))  # a field added since the run started has its default there
+    changed = [name for name in new if name not in _RUN_ONLY and old.get(name, default[name]) != new[name]]
     if changed:
         raise InputError(f"the run was started with other settings ({', '.join(changed)}); resume it with the same ones")
 
