@@ -163,6 +163,10 @@ def ray_cluster():
     ray.shutdown()
 
 
+RAY = pytest.mark.xdist_group("ray")  # one pytest-xdist worker holds the one local cluster (make test: --dist loadgroup)
+
+
+@RAY
 def test_ray_four_runs_over_two_workers_survive_a_killed_worker(ray_cluster, tiny_model, tmp_path):
     manifest = _manifest(tmp_path, "arc", "wave")
     out = tmp_path / "out"
@@ -201,6 +205,7 @@ def test_ray_four_runs_over_two_workers_survive_a_killed_worker(ray_cluster, tin
     assert [row["status"] for row in _rows(out)] == ["skipped"] * 4
 
 
+@RAY
 def test_ray_cli_corrupt_sketch_is_one_failed_row(ray_cluster, tiny_model, tmp_path):
     manifest = _manifest(tmp_path, "arc", "wave", corrupt="broken")
     out = tmp_path / "out"
@@ -214,6 +219,7 @@ def test_ray_cli_corrupt_sketch_is_one_failed_row(ray_cluster, tiny_model, tmp_p
     assert "2 animated, 0 resumed, 0 finished earlier, 1 failed" in result.stdout
 
 
+@RAY
 @pytest.mark.slow  # ~20-45 s on 2 cores (two pools of actors start): make test-slow
 def test_ray_ctrl_c_stops_the_workers_cleanly_and_the_next_start_resumes(ray_cluster, tiny_model, tmp_path):
     manifest = _manifest(tmp_path, "arc", "wave")

@@ -19,6 +19,8 @@ from sketchmotion_cli.app import app
 
 ROOT = Path(__file__).resolve().parents[1]
 HORSE = ROOT / "examples" / "horse.svg"
+SCENE = ROOT / "examples" / "kite_and_ball.svg"
+"""The held-out scene (59 points): the toy runs below cost a third of the horse's (203 points)."""
 pytestmark = [
     pytest.mark.skipif(not (TOY_MODEL_DIR / "model_index.json").is_file(), reason="toy prior weights not built"),
     pytest.mark.xdist_group("toy-prior"),  # one worker runs the module's toy runs once (make test: --dist loadgroup)
@@ -39,20 +41,25 @@ def test_toy_prior_is_small_safetensors_in_the_modelscope_layout():
     assert "moving left" in record["vocabulary"]
 
 
-def test_toy_prior_classifies_held_out_clips(toy):
+@pytest.mark.parametrize("clips", [pytest.param(16, id="16-clips"), pytest.param(48, id="48-clips", marks=pytest.mark.slow)])
+def test_toy_prior_classifies_held_out_clips(toy, clips):
+    """The denoising-classification check on fresh clips of the held-out drawings (chance: 1/12).
+    16 clips in the default run (48 UNet calls of 16 clips: ~20 s of a worker), 48 in make test-slow;
+    bench/toy_prior.py measures 96."""
     from sketchmotion.toy_prior.check import classify_clips, encode_clips
     from sketchmotion.toy_prior.data import load_shapes, make_clips
 
     shapes = load_shapes([ROOT / "examples"], held_out=True)
     assert {s.name for s in shapes} == {"horse.svg", "wine_glass.svg", "kite_and_ball.svg"} and HELD_OUT_NAMES >= {s.name for s in shapes}
-    coverage, labels = make_clips(shapes, 32, num_frames=8, size=64, generator=torch.Generator().manual_seed(7), random_fraction=0.0)
+    coverage, labels = make_clips(shapes, clips, num_frames=8, size=64, generator=torch.Generator().manual_seed(7), random_fraction=0.0)
+    assert len(set(labels.tolist())) >= min(clips, 12) * 3 // 4  # most of the vocabulary is asked
     latents = encode_clips(toy.vae, coverage)[0] * toy.vae.config.scaling_factor
     accuracy = classify_clips(toy.unet, toy.text_encoder, toy.tokenizer, toy.scheduler, latents, labels, seed=7)
-    assert accuracy >= 0.85, accuracy  # chance is 1/8; the bench measures 64 clips
+    assert accuracy >= 0.85, accuracy
 
 
 def _animate(tmp_path: Path, prompt: str, name: str) -> tuple[Animation, str]:
-    result = CliRunner().invoke(app, ["animate", str(HORSE), prompt, "--model", "toy", "--run-dir", str(tmp_path / name),
+    result = CliRunner().invoke(app, ["animate", str(SCENE), prompt, "--model", "toy", "--run-dir", str(tmp_path / name),
                                       "-o", str(tmp_path / f"{name}.gif")])
     assert result.exit_code == 0, result.output
     assert (tmp_path / f"{name}.gif").is_file()
@@ -82,7 +89,7 @@ def test_animate_with_the_toy_uses_its_own_defaults(runs):
             assert config[section][key] == value, (section, key)
 
 
-def test_moving_left_and_right_move_the_held_out_horse_apart(runs):
+def test_moving_left_and_right_move_the_held_out_scene_apart(runs):
     left, right = _motion(runs["moving left"][0]), _motion(runs["moving right"][0])
     assert left["dx"] < -10 and right["dx"] > 10, (left, right)
     assert abs(left["dx"]) > abs(left["dy"]) and abs(right["dx"]) > abs(right["dy"])
@@ -110,7 +117,7 @@ def test_local_prompts_are_in_the_vocabulary_and_run_with_either_method(tmp_path
     from sketchmotion.evaluation import judge_motion
 
     out = tmp_path / "out.gif"
-    result = CliRunner().invoke(app, ["animate", str(HORSE), prompt, "--model", "toy", "--method", method, "--steps", "3",
+    result = CliRunner().invoke(app, ["animate", str(SCENE), prompt, "--model", "toy", "--method", method, "--steps", "3",
                                       "--run-dir", str(tmp_path / "run"), "-o", str(out)])
     assert result.exit_code == 0, result.output
     assert "outside its vocabulary" not in result.output and out.is_file()
@@ -119,7 +126,7 @@ def test_local_prompts_are_in_the_vocabulary_and_run_with_either_method(tmp_path
 
 
 def test_words_outside_the_vocabulary_warn_once_and_still_run(tmp_path):
-    result = CliRunner().invoke(app, ["animate", str(HORSE), "a horse moving right", "--model", "toy", "--steps", "2",
+    result = CliRunner().invoke(app, ["animate", str(SCENE), "a horse moving right", "--model", "toy", "--steps", "2",
                                       "--run-dir", str(tmp_path / "run")])
     assert result.exit_code == 0, result.output
     assert result.output.count("outside its vocabulary") == 1 and "'horse'" in result.output
