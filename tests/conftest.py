@@ -30,6 +30,27 @@ os.environ["COLUMNS"] = "200"
 torch.set_num_threads(1 if os.environ.get("PYTEST_XDIST_WORKER") else 2)
 
 
+@pytest.fixture(scope="session")
+def shared_tiny_model(tmp_path_factory) -> Path:
+    """The tiny text-to-video model, written ONCE per test session by the public command a user (or
+    an external check) runs: ``python -m sketchmotion.testing tiny-model DIR``. pytest-xdist workers
+    share it (built under a file lock in the session's common temp folder): each build is a fresh
+    process importing torch, diffusers and transformers, ~7 s of a core. Tests must not change it
+    (copy it first, as tests/test_guidance.py does)."""
+    import fcntl
+    import subprocess
+    import sys
+
+    base = tmp_path_factory.getbasetemp()
+    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    folder = root / "shared-tiny-t2v"
+    with open(root / "shared-tiny-t2v.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (folder / "model_index.json").is_file():
+            subprocess.run([sys.executable, "-m", "sketchmotion.testing", "tiny-model", str(folder)], check=True, capture_output=True)
+    return folder
+
+
 def corpus_files() -> list[Path]:
     return sorted(CORPUS.glob("*.svg")) if CORPUS.is_dir() else []
 
@@ -57,3 +78,20 @@ def two_stroke_sketch():
         ],
         closed=[False, True],
     )
+
+
+HEAVY_GROUPS = ("ray", "toy-prior")
+"""The pytest-xdist groups (``--dist loadgroup``) that hold the suite's longest work: the local Ray
+cluster's tests (~60-100 s under the suite's load) and the toy prior's runs (~90 s)."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """Longest work first: the heavy groups' tests go to the front of the collection, so that
+    ``--dist loadgroup`` hands them to different workers at the start and the short tests fill in
+    around them (the suite's wall time is its busiest worker's)."""
+    def group(item) -> int:
+        marker = item.get_closest_marker("xdist_group")
+        name = (marker.args[0] if marker.args else marker.kwargs.get("name")) if marker else None
+        return HEAVY_GROUPS.index(name) if name in HEAVY_GROUPS else len(HEAVY_GROUPS)
+
+    items.sort(key=group)  # stable: every other test keeps its order

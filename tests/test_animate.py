@@ -28,11 +28,9 @@ runner = CliRunner()
 
 
 @pytest.fixture(scope="module")
-def tiny_model(tmp_path_factory) -> Path:
-    """Written by the public command a user (or an external check) runs."""
-    folder = tmp_path_factory.mktemp("tiny") / "t2v"
-    subprocess.run([sys.executable, "-m", "sketchmotion.testing", "tiny-model", str(folder)], check=True, capture_output=True)
-    return folder
+def tiny_model(shared_tiny_model) -> Path:
+    """Written by the public command a user (or an external check) runs (tests/conftest.py)."""
+    return shared_tiny_model
 
 
 def _cli(*args: str):

@@ -5,8 +5,6 @@ on a CPU. Tiny random models written by ``sketchmotion.testing``."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -28,10 +26,8 @@ PROMPT = "a galloping horse"
 
 
 @pytest.fixture(scope="module")
-def tiny_dir(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("fused") / "t2v"
-    subprocess.run([sys.executable, "-m", "sketchmotion.testing", "tiny-model", str(folder)], check=True, capture_output=True)
-    return folder
+def tiny_dir(shared_tiny_model) -> Path:
+    return shared_tiny_model
 
 
 def make_guidance(folder: Path, **config) -> SDSGuidance:
