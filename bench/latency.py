@@ -6,7 +6,7 @@ Every row is a fresh process (what a user waits for), the median of ``--repeat``
 them, one step of LiveSketch's network for the horse (8 frames; forward, backward, fused Adam) with
 the allocator as glibc sets it (``SKETCHMOTION_SYSTEM_MALLOC=1``) and as the CLI sets it
 (:mod:`sketchmotion.host_memory`), measured in one run. ``--profile`` adds each command's top items
-(cProfile, cumulative) under the table. Nothing else should run on the machine meanwhile: the
+(cProfile: the project's own functions and the libraries' entry points, cumulative) under the table. Nothing else should run on the machine meanwhile: the
 numbers are wall times.
 """
 
@@ -63,16 +63,43 @@ def _wall(args: list[str], env: dict[str, str] | None = None, repeat: int = 1) -
     return statistics.median(times)
 
 
-def _profile(args: list[str], top: int = 12) -> str:
-    """The top ``top`` items (cumulative) of the command run under cProfile in a fresh process."""
+LIBRARY_STAGES = (
+    ("torch/__init__.py", "<module>", "import torch"),
+    ("diffusers/utils/import_utils.py", "_get_module", "diffusers' lazy imports"),
+    ("transformers/utils/import_utils.py", "_get_module", "transformers' lazy imports"),
+    ("unet_3d_condition.py", "forward", "UNet3DConditionModel.forward"),
+    ("autoencoder_kl.py", "encode", "AutoencoderKL.encode"),
+    ("torch/_tensor.py", "backward", "Tensor.backward"),
+    ("torch/optim/adam.py", "step", "Adam.step"),
+)
+"""Library entry points a profile reports beside the project's own functions (file suffix, function, label)."""
+
+
+def _profile(args: list[str], top: int = 14) -> str:
+    """Where a fresh process's time goes: cumulative seconds of the project's own functions (the
+    ``top`` largest, one line each, wrappers of the CLI left out) and of :data:`LIBRARY_STAGES`,
+    from cProfile. Stages nest (the run contains the UNet's calls), so the column does not add up."""
     with tempfile.TemporaryDirectory() as folder:
         stats_path = Path(folder) / "run.prof"
         subprocess.run([PYTHON, "-m", "cProfile", "-o", str(stats_path), *args], check=True, capture_output=True, cwd=ROOT)
-        text = io.StringIO()
-        stats = pstats.Stats(str(stats_path), stream=text)
-        stats.strip_dirs().sort_stats("cumulative").print_stats(top)
-    lines = [line for line in text.getvalue().splitlines() if line.strip() and "{built-in method builtins.exec}" not in line]
-    return "\n".join(lines[-top:])
+        stats = pstats.Stats(str(stats_path)).stats  # {(file, line, function): (cc, nc, tottime, cumtime, callers)}
+    total = max(entry[3] for entry in stats.values())
+    own, library = [], {}
+    for (path, line, function), (_, calls, _, cumulative, _) in stats.items():
+        for suffix, name, label in LIBRARY_STAGES:
+            if path.endswith(suffix) and function == name:
+                library[label] = library.get(label, 0.0) + cumulative if name != "<module>" else cumulative
+        parts = Path(path).parts
+        if "sketchmotion" in parts or "sketchmotion_cli" in parts or "cli" in parts[-2:-1]:
+            if function in ("<module>", "main", "wrapper", "__call__", "_main", "invoke"):
+                continue
+            where = "/".join(parts[parts.index("sketchmotion"):]) if "sketchmotion" in parts else Path(path).name
+            own.append((cumulative, calls, f"{where}:{line}({function})"))
+    own.sort(reverse=True)
+    lines = [f"{'seconds':>8}  {'calls':>6}  where (total {total:.2f} s)"]
+    lines += [f"{seconds:8.2f}  {calls:6d}  {where}" for seconds, calls, where in own[:top]]
+    lines += [f"{seconds:8.2f}  {'':>6}  {label}" for label, seconds in sorted(library.items(), key=lambda kv: -kv[1])]
+    return "\n".join(lines)
 
 
 def main() -> None:
@@ -103,7 +130,7 @@ def main() -> None:
                     subprocess.run(["rm", "-rf", str(leftover)], check=True)
             seconds = _wall(command, repeat=repeat)
             rows.append((label, f"{seconds:.2f} s", f"median of {repeat}" if repeat > 1 else "one run"))
-            if args.profile and key != "demo":
+            if args.profile:
                 profiles.append((label, _profile(command[2:] if command[0] == PYTHON else command)))
         if "network" not in skip:
             import json
@@ -121,7 +148,7 @@ def main() -> None:
     lines = [f"| {'what':<{width}} | wall | note |", f"|{'-' * (width + 2)}|---|---|"]
     lines += [f"| {label:<{width}} | {value} | {note} |" for label, value, note in rows]
     for label, text in profiles:
-        lines += ["", f"profile of {label} (cumulative, top items):", "```", text, "```"]
+        lines += ["", f"profile of {label} (cumulative seconds: the project's largest functions, then the libraries' entry points):", "```", text, "```"]
     report = "\n".join(lines)
     print(report)
     if args.out:
