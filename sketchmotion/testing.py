@@ -391,7 +391,7 @@ def _train_config(args: argparse.Namespace, **defaults: Any):
 
     if args.threads:
         torch.set_num_threads(args.threads)
-    given = {name: getattr(args, name) for name in ("steps", "lr", "warmup", "local_weight", "local_amplitude_floor", "eval_every", "eval_clips", "batch", "checkpoint_every") if getattr(args, name) is not None}
+    given = {name: getattr(args, name) for name in ("steps", "lr", "warmup", "local_weight", "local_amplitude_floor", "shadow_fraction", "eval_every", "eval_clips", "batch", "checkpoint_every") if getattr(args, name) is not None}
     if args.clips is not None:
         given["train_clips"] = args.clips
     if args.sources:
@@ -487,6 +487,8 @@ def _training_options(command: argparse.ArgumentParser, *, steps: int, lr: float
     command.add_argument("--local-weight", type=float, default=None, help="weight of each local motion in the clip mix (default 2)")
     command.add_argument("--local-amplitude-floor", type=float, default=None,
                          help="local motions' magnitudes times U[FLOOR, 1]: clips from barely moving to full (default 1: full only)")
+    command.add_argument("--shadow-fraction", type=float, default=None,
+                         help="fraction of clips that are a sway/wave/flap's rigid part alone, under the empty prompt (default 0)")
     command.add_argument("--eval-every", type=int, default=None, help="steps between held-out checks (default 300)")
     command.add_argument("--eval-clips", type=int, default=None, help="held-out clips of the check (default 96)")
     command.add_argument("--batch", type=int, default=None, help="clips per step (default 24)")

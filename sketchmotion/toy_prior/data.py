@@ -253,9 +253,16 @@ def make_clips(
     motions: Sequence[Motion] = MOTIONS,
     weights: Sequence[float] | None = None,
     local_floor: float = 1.0,
+    shadow_fraction: float = 0.0,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``count`` clips, motion classes in proportion to ``weights`` (balanced when None); local
     motions' magnitudes scaled by ``[local_floor, 1]`` (:func:`sample_amount`).
+
+    ``shadow_fraction > 0``: that fraction of the clips (drawn after the classes) is replaced by
+    the :func:`rigid_part` of a sway, wave or flap, labelled ``len(motions)`` (the empty prompt in
+    training): the prior then learns that a local motion's rigid part alone is no local motion,
+    and the guidance direction (prompt minus empty prompt) keeps the part that is. The default
+    draws exactly what it always did.
 
     Returns ``(coverage (count, F, size, size) uint8 0-255, labels (count,) long)`` (labels index
     ``motions``). A clip's drawing is a scene of 2-3 drawings with probability ``scene_fraction``,
@@ -275,16 +282,46 @@ def make_clips(
             return random_sketch(generator)
         return _pick(by_style, generator)
 
+    shadows = [motion for motion in motions if motion.kind in SHADOWED_KINDS]
+    if shadow_fraction > 0 and shadows:
+        shadowed = torch.rand(count, generator=generator) < shadow_fraction
+        labels[shadowed] = len(motions)
     coverage = torch.empty(count, num_frames, size, size, dtype=torch.uint8)
     for clip_idx in range(count):
         if float(torch.rand(1, generator=generator)) < scene_fraction:
             shape = scene_of([one() for _ in range(int(torch.randint(2, 4, (1,), generator=generator)))], generator)
         else:
             shape = one()
-        points, widths = clip_points(shape, motions[int(labels[clip_idx])], num_frames, generator, local_floor)
+        if int(labels[clip_idx]) == len(motions):
+            motion = shadows[int(torch.randint(len(shadows), (1,), generator=generator))]
+            points, widths = clip_points(shape, motion, num_frames, generator, local_floor)
+            points = rigid_part(points)
+        else:
+            points, widths = clip_points(shape, motions[int(labels[clip_idx])], num_frames, generator, local_floor)
         ink = render_clip(points, shape.segments, widths, size)
         coverage[clip_idx] = (ink * 255).round().to(torch.uint8)
     return coverage, labels
+
+
+SHADOWED_KINDS = ("sway", "wave", "flap")
+"""Local motions whose rigid part alone is not the motion (a bounce's hops are rigid: it has none)."""
+
+
+def rigid_part(clip: torch.Tensor) -> torch.Tensor:
+    """The whole-drawing part of a clip ``(F, P, 2)`` px: every frame replaced by the similarity
+    (rotation, uniform scale, translation) that best maps frame 0 onto it (least squares, Umeyama),
+    applied to frame 0. A swaying drawing's shadow swings rigidly; a flapping one's bobs up and
+    down and narrows; a wave's barely moves."""
+    rest = clip[0]
+    rest_centre, centres = rest.mean(0), clip.mean(1)  # (2,), (F, 2)
+    a, b = rest - rest_centre, clip - centres[:, None]  # (P, 2), (F, P, 2)
+    dot = (a[None] * b).sum(dim=(1, 2))  # sum a . b
+    cross = (a[None, :, 0] * b[..., 1] - a[None, :, 1] * b[..., 0]).sum(1)  # sum a x b
+    variance = a.pow(2).sum().clamp_min(1e-9)
+    angle, scale = torch.atan2(cross, dot), torch.hypot(dot, cross) / variance  # (F,), (F,)
+    cos, sin = angle.cos()[:, None], angle.sin()[:, None]
+    turned = torch.stack([cos * a[None, :, 0] - sin * a[None, :, 1], sin * a[None, :, 0] + cos * a[None, :, 1]], dim=-1)
+    return scale[:, None, None] * turned + centres[:, None]
 
 
 def coverage_to_frames(coverage: torch.Tensor) -> torch.Tensor:

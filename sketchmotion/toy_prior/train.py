@@ -56,6 +56,9 @@ class TrainConfig:
     local_weight: float = 2.0
     """Weight of each local motion (sway, wave, flap, bounce) against 1 for each whole-drawing one
     in the clip mix (2.0: half of the clips are local)."""
+    shadow_fraction: float = 0.0
+    """Fraction of the training clips that are the rigid part of a sway, wave or flap alone, under
+    the empty prompt (:func:`.data.make_clips`; 0: none)."""
     local_amplitude_floor: float = 1.0
     """Local motions' magnitudes times a factor drawn from [floor, 1] (1.0: the full ranges only;
     below 1 the clips run from barely moving to the full motion, see :func:`.data.sample_amount`)."""
@@ -314,6 +317,8 @@ def _prepare_data(config: TrainConfig, vae, generator: torch.Generator, log) -> 
     start = time.time()
     clip = dict(num_frames=config.num_frames, size=config.size, generator=generator)
     floor = {"local_floor": config.local_amplitude_floor} if config.local_amplitude_floor < 1.0 else {}
+    if config.shadow_fraction > 0:
+        floor["shadow_fraction"] = config.shadow_fraction
     coverage, labels = _clips_on_one_thread(shapes, config.train_clips, weights=_motion_weights(config), **floor, **clip)
     eval_coverage, eval_labels = _clips_on_one_thread(held_out or shapes, config.eval_clips, random_fraction=0.0, **clip)
     log(f"clips: {len(labels)} training, {len(eval_labels)} held out, in {time.time() - start:.0f} s")
