@@ -302,3 +302,23 @@ def test_the_local_amplitude_floor_spans_barely_moving_to_full_and_leaves_the_de
     same = [make_clips([], 12, num_frames=4, size=32, generator=torch.Generator().manual_seed(5), **extra)
             for extra in ({}, {"local_floor": 1.0})]
     assert torch.equal(same[0][0], same[1][0]) and torch.equal(same[0][1], same[1][1])
+
+
+def test_the_rigid_part_of_a_clip_keeps_similarities_and_drops_local_motion():
+    """``data.rigid_part``: a whole-drawing clip is its own rigid part; a flap's is the drawing bobbing
+    up and down undeformed; ``--shadow-fraction`` labels such clips with the empty prompt's index."""
+    from sketchmotion.geometry.deformations import deform
+    from sketchmotion.toy_prior.data import make_clips, rigid_part
+
+    points = random_sketch(torch.Generator().manual_seed(2)).points[None] * 0.5 + 60
+    for kind, amount in (("rotate", 0.9), ("scale", 1.7), ("translate", 40.0)):
+        clip = deform(kind, points, torch.tensor([amount]), 8)[0]
+        assert torch.allclose(rigid_part(clip), clip, atol=1e-3), kind
+    flap = deform("flap", points, torch.tensor([math.radians(30.0)]), 8)[0]
+    shadow = rigid_part(flap)
+    assert torch.allclose(rigid_part(shadow), shadow, atol=1e-3)  # a similarity of the drawing per frame
+    lift = -(shadow - points[0])[..., 1].mean(1)  # up positive
+    assert lift[1:4].min() > 1.0 and lift[4:7].max() < -1.0  # up, then down: the flap's rigid part
+    assert (flap - shadow).abs().max() > 5.0  # and the wings' turn is what it leaves out
+    coverage, labels = make_clips([], 60, num_frames=4, size=32, generator=torch.Generator().manual_seed(1), shadow_fraction=0.5)
+    assert 15 <= int((labels == len(MOTIONS)).sum()) <= 45 and coverage.shape == (60, 4, 32, 32)
