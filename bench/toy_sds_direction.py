@@ -17,6 +17,7 @@ gives it the largest cosine; one that only classifies finished clips may not.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -25,6 +26,7 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from sketchmotion.guidance import SDSGuidance  # noqa: E402
 from sketchmotion.optim.config import RunConfig  # noqa: E402
 from sketchmotion.optim.model_defaults import apply_model_defaults  # noqa: E402
 from sketchmotion.pretrained import TOY_MODEL, load_text_to_video  # noqa: E402
@@ -61,10 +63,8 @@ def tangents(points: torch.Tensor, num_frames: int) -> torch.Tensor:
 
 
 def sds_direction(components, config: RunConfig, sketch, draws: int, seed: int = 0) -> torch.Tensor:
-    """``-E[g]`` ``(F, P, 2)``: the mean descent direction of the SDS gradient at the still drawing."""
-    from sketchmotion.guidance import SDSGuidance
-    import dataclasses
-
+    """``-E[g]`` ``(F, P, 2)`` px: the mean descent direction of the SDS gradient at the still drawing
+    (``draws`` seeded draws of timestep and noise at the run's local guidance scale)."""
     guidance = SDSGuidance(components, config.prompt, config=dataclasses.replace(config.guidance, keep_text_encoder=True))
     frames, size = config.optim.num_frames, config.optim.render_size
     total = torch.zeros(frames, *sketch.points.shape)
