@@ -322,3 +322,14 @@ def test_the_rigid_part_of_a_clip_keeps_similarities_and_drops_local_motion():
     assert (flap - shadow).abs().max() > 5.0  # and the wings' turn is what it leaves out
     coverage, labels = make_clips([], 60, num_frames=4, size=32, generator=torch.Generator().manual_seed(1), shadow_fraction=0.5)
     assert 15 <= int((labels == len(MOTIONS)).sum()) <= 45 and coverage.shape == (60, 4, 32, 32)
+
+
+def test_the_data_options_out_of_range_are_one_line_errors(tmp_path, capsys):
+    from sketchmotion.testing import main
+
+    for option, value in (("--local-amplitude-floor", "0"), ("--local-amplitude-floor", "1.5"), ("--shadow-fraction", "1"),
+                          ("--shadow-fraction", "-0.1")):
+        assert main(["finetune-toy-prior", str(tmp_path / "out"), option, value]) == 2
+        error = capsys.readouterr().err
+        assert error.startswith("error: ") and option in error and error.count("\n") == 1
+    assert not (tmp_path / "out").exists()
