@@ -81,12 +81,10 @@ def correct(motion, last: dict[str, float]) -> tuple[bool, float]:
     return motion.sign * ratio > 0, last["scale"]
 
 
-MODEL = [TOY_MODEL]
-"""The prior every run uses (``--model``: the shipped toy, or a toy-layout folder such as a candidate)."""
-
-
-def run_one(components, sketch: Path, motion, seed: int, settings: dict) -> dict:
-    base = RunConfig(sketch=str(sketch), prompt=motion.prompt, model=MODEL[0], device="cpu")
+def run_one(components, sketch: Path, motion, seed: int, settings: dict, model: str = TOY_MODEL) -> dict:
+    """One run through ``components`` (loaded from ``model``: the shipped toy or a candidate folder,
+    whose own settings the run takes)."""
+    base = RunConfig(sketch=str(sketch), prompt=motion.prompt, model=model, device="cpu")
     given = {"optim.seed": seed, "optim.checkpoint_every": 10**6, **settings}
     config = base.with_overrides(given)
     config, _ = apply_model_defaults(config, given=given, preset_chosen="preset" in settings)
@@ -262,7 +260,6 @@ def main() -> None:
     grids = set(args.grid.split(","))
     if "all" in grids:
         grids |= {"vocabulary", "presets", "settings"}
-    MODEL[0] = args.model
     components = load_text_to_video(args.model, device="cpu")
     drawings = [find_drawing(name) for name in args.drawings.split(",")]
     prompts = choose_prompts(args.prompts)
@@ -281,7 +278,7 @@ def main() -> None:
             for drawing in drawings:
                 for motion in prompts:
                     for seed in seeds:
-                        rows.append(run_one(components, drawing, motion, seed, settings))
+                        rows.append(run_one(components, drawing, motion, seed, settings, args.model))
                         row = rows[-1]
                         print(f"  {method} {row['sketch']} {row['prompt']!r} seed {seed}: read as {row['judged']!r} "
                               f"(own score {row['own_score']:.2f}), {row['seconds']:.0f} s", flush=True)
@@ -289,7 +286,7 @@ def main() -> None:
             print(vocabulary_table(method, rows) + "\n", flush=True)
     local = [motion for motion in prompts if motion.kind in LOCAL_KINDS]
     if "presets" in grids and local:
-        report["presets"] = {preset: [run_one(components, drawing, motion, seed, {"preset": preset})
+        report["presets"] = {preset: [run_one(components, drawing, motion, seed, {"preset": preset}, args.model)
                                       for drawing in drawings for motion in local for seed in seeds]
                              for preset in args.presets.split(",")}
         print(presets_table(report["presets"]) + "\n", flush=True)
@@ -311,7 +308,7 @@ def main() -> None:
         whole = [motion for motion in MOTIONS if motion.kind not in LOCAL_KINDS]
         for name, settings, chosen in older:
             count = args.seeds if "passes" in name else args.settings_seeds
-            rows = [run_one(components, drawing, motion, seed, settings)
+            rows = [run_one(components, drawing, motion, seed, settings, args.model)
                     for drawing in chosen for motion in whole for seed in range(count)]
             summary = summarise(rows)
             report["settings"][name] = dict(summary=summary, rows=rows)

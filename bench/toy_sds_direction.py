@@ -25,7 +25,9 @@ import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
+from toy_prior import find_drawing  # noqa: E402  (bench/toy_prior.py: examples/ first, then the shared corpus)
 from sketchmotion.guidance import SDSGuidance  # noqa: E402
 from sketchmotion.optim.config import RunConfig  # noqa: E402
 from sketchmotion.optim.model_defaults import apply_model_defaults  # noqa: E402
@@ -34,16 +36,6 @@ from sketchmotion.render import coverage_to_rgb, rasterize  # noqa: E402
 from sketchmotion.svg.reader import load_sketch  # noqa: E402
 from sketchmotion.toy_prior.data import _range, motion_clip  # noqa: E402
 from sketchmotion.toy_prior.vocabulary import LOCAL_PROMPTS, MOTIONS, PROMPTS, motion_of  # noqa: E402
-
-CORPUS = ROOT.parent / "shared" / "sketches"
-FOLDERS = (ROOT / "examples", CORPUS / "livesketch", CORPUS / "heroicons-outline", CORPUS / "bootstrap-icons")
-
-
-def find_drawing(name: str) -> Path:
-    for folder in FOLDERS:
-        if (folder / f"{name}.svg").is_file():
-            return folder / f"{name}.svg"
-    raise SystemExit(f"error: no drawing {name!r} in {', '.join(map(str, FOLDERS))}")
 
 
 def tangents(points: torch.Tensor, num_frames: int) -> torch.Tensor:

@@ -394,11 +394,6 @@ def _train_config(args: argparse.Namespace, **defaults: Any):
     given = {name: getattr(args, name) for name in ("steps", "lr", "warmup", "local_weight", "local_amplitude_floor", "shadow_fraction", "eval_every", "eval_clips", "batch", "checkpoint_every") if getattr(args, name) is not None}
     if args.clips is not None:
         given["train_clips"] = args.clips
-    floor, shadows = given.get("local_amplitude_floor"), given.get("shadow_fraction")
-    if floor is not None and not 0.0 < floor <= 1.0:
-        raise InputError(f"--local-amplitude-floor must be in (0, 1], got {floor:g}")
-    if shadows is not None and not 0.0 <= shadows < 1.0:
-        raise InputError(f"--shadow-fraction must be in [0, 1), got {shadows:g}")
     if args.sources:
         given["sources"] = list(args.sources)
     if args.resume:

@@ -33,6 +33,7 @@ import numpy as np
 import torch
 
 from ..geometry.deformations import LOCAL_KINDS, deform, similarity_affines
+from ..geometry.procrustes import procrustes_similarity
 from ..render import rasterize
 from ..svg.reader import load_sketch
 from ..svg.sketch import Sketch
@@ -241,6 +242,22 @@ def _pick(by_style: list[list[SketchShape]], generator: torch.Generator) -> Sket
     return pool[int(torch.randint(len(pool), (1,), generator=generator))]
 
 
+SHADOWED_KINDS = ("sway", "wave", "flap")
+"""Local motions whose rigid part alone is not the motion (a bounce's hops are rigid: it has none)."""
+
+
+def rigid_part(clip: torch.Tensor) -> torch.Tensor:
+    """The whole-drawing part of a clip ``(F, P, 2)`` px: every frame replaced by the similarity
+    (rotation, uniform scale, translation) that best maps frame 0 onto it (least squares,
+    :func:`~sketchmotion.geometry.procrustes.procrustes_similarity` about the centroids), applied to
+    frame 0. A swaying drawing's shadow swings rigidly; a flapping one's bobs up and down and
+    narrows; a wave's barely moves."""
+    centres = clip.mean(1, keepdim=True)  # (F, 1, 2)
+    rest = (clip[0] - centres[0]).expand_as(clip)  # (F, P, 2)
+    rotation, scale = procrustes_similarity(rest, clip - centres)  # (F, 2, 2), (F,)
+    return scale[:, None, None] * rest @ rotation.transpose(-1, -2) + centres
+
+
 def make_clips(
     shapes: Sequence[SketchShape],
     count: int,
@@ -301,27 +318,6 @@ def make_clips(
         ink = render_clip(points, shape.segments, widths, size)
         coverage[clip_idx] = (ink * 255).round().to(torch.uint8)
     return coverage, labels
-
-
-SHADOWED_KINDS = ("sway", "wave", "flap")
-"""Local motions whose rigid part alone is not the motion (a bounce's hops are rigid: it has none)."""
-
-
-def rigid_part(clip: torch.Tensor) -> torch.Tensor:
-    """The whole-drawing part of a clip ``(F, P, 2)`` px: every frame replaced by the similarity
-    (rotation, uniform scale, translation) that best maps frame 0 onto it (least squares, Umeyama),
-    applied to frame 0. A swaying drawing's shadow swings rigidly; a flapping one's bobs up and
-    down and narrows; a wave's barely moves."""
-    rest = clip[0]
-    rest_centre, centres = rest.mean(0), clip.mean(1)  # (2,), (F, 2)
-    a, b = rest - rest_centre, clip - centres[:, None]  # (P, 2), (F, P, 2)
-    dot = (a[None] * b).sum(dim=(1, 2))  # sum a . b
-    cross = (a[None, :, 0] * b[..., 1] - a[None, :, 1] * b[..., 0]).sum(1)  # sum a x b
-    variance = a.pow(2).sum().clamp_min(1e-9)
-    angle, scale = torch.atan2(cross, dot), torch.hypot(dot, cross) / variance  # (F,), (F,)
-    cos, sin = angle.cos()[:, None], angle.sin()[:, None]
-    turned = torch.stack([cos * a[None, :, 0] - sin * a[None, :, 1], sin * a[None, :, 0] + cos * a[None, :, 1]], dim=-1)
-    return scale[:, None, None] * turned + centres[:, None]
 
 
 def coverage_to_frames(coverage: torch.Tensor) -> torch.Tensor:

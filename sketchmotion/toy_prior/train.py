@@ -88,6 +88,18 @@ class TrainConfig:
     sources: list[str] = field(default_factory=list)
 
 
+def check_config(config: TrainConfig) -> None:
+    """Refuse data options out of range (before anything is written).
+
+    Raises:
+        InputError: ``local_amplitude_floor`` outside (0, 1] or ``shadow_fraction`` outside [0, 1).
+    """
+    if not 0.0 < config.local_amplitude_floor <= 1.0:
+        raise InputError(f"--local-amplitude-floor must be in (0, 1], got {config.local_amplitude_floor:g}")
+    if not 0.0 <= config.shadow_fraction < 1.0:
+        raise InputError(f"--shadow-fraction must be in [0, 1), got {config.shadow_fraction:g}")
+
+
 _RUN_ONLY = ("minutes",)
 """Config fields a resumed run may change (they bound this sitting, not the result)."""
 
@@ -316,10 +328,8 @@ def _prepare_data(config: TrainConfig, vae, generator: torch.Generator, log) -> 
     log(f"drawings: {len(shapes)} for training, {len(held_out)} held out ({', '.join(s.name for s in held_out)})")
     start = time.time()
     clip = dict(num_frames=config.num_frames, size=config.size, generator=generator)
-    floor = {"local_floor": config.local_amplitude_floor} if config.local_amplitude_floor < 1.0 else {}
-    if config.shadow_fraction > 0:
-        floor["shadow_fraction"] = config.shadow_fraction
-    coverage, labels = _clips_on_one_thread(shapes, config.train_clips, weights=_motion_weights(config), **floor, **clip)
+    coverage, labels = _clips_on_one_thread(shapes, config.train_clips, weights=_motion_weights(config),
+                                            local_floor=config.local_amplitude_floor, shadow_fraction=config.shadow_fraction, **clip)
     eval_coverage, eval_labels = _clips_on_one_thread(held_out or shapes, config.eval_clips, random_fraction=0.0, **clip)
     log(f"clips: {len(labels)} training, {len(eval_labels)} held out, in {time.time() - start:.0f} s")
     data: dict = {}
@@ -394,6 +404,7 @@ def train_toy_prior(out: str | Path, config: TrainConfig, log: Callable[[str], N
     run's but for ``minutes``). ``until_step``: stop after that step (as ``config.minutes`` does),
     the state saved, the model folder written.
     """
+    check_config(config)
     out = Path(out)
     state = state_dir(out)
     checkpoint = None
