@@ -93,7 +93,7 @@ def animate(
     prompt: Annotated[Optional[str], typer.Argument(help="Text prompt describing the motion (optional with --target).", show_default=False)] = None,
     output: Annotated[Optional[List[str]], typer.Option("--output", "-o", metavar="FILE", help="Output: .gif .mp4 .svg .png .html .lottie.json or DIR/; repeatable.", rich_help_panel=INPUT_OUTPUT)] = None,
     preset: Annotated[Preset, typer.Option(metavar="NAME", help=PRESET_HELP, rich_help_panel=METHOD)] = Preset.paper,
-    steps: Annotated[Optional[int], typer.Option(metavar="N", help="Optimisation steps (preset default: 1000; fast: 200).", min=0, rich_help_panel=RUN)] = None,
+    steps: Annotated[Optional[int], typer.Option(metavar="N", help="Optimisation steps (preset default: 1000; fast: 200). 0: the still drawing through every output; the model is checked, not loaded.", min=0, rich_help_panel=RUN)] = None,
     frames: Annotated[Optional[int], typer.Option(metavar="N", help="Number of frames (default 24; with --target, the target's).", min=2, max=128, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
     size: Annotated[int, typer.Option(metavar="PX", help="Frame size the guidance sees.", min=8, max=2048, rich_help_panel=INPUT_OUTPUT)] = 256,
     fps: Annotated[Optional[float], typer.Option(metavar="FPS", help="Output frame rate: keyframes resampled in time (default: as run).", min=0.1, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,

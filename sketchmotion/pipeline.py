@@ -99,6 +99,23 @@ def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callabl
     return guidance
 
 
+def deferred_guidance(config: RunConfig, sketch, device: torch.device, log: Callable[[str], None]):
+    """The guidance of a run that makes no step: the model is found and checked as a loading run
+    finds it (the folder's layout and every part's files, a hub id in the cache or fetched), but
+    its weights are not read; the :class:`~sketchmotion.guidance.deferred.DeferredGuidance` builds
+    the real guidance (:func:`build_guidance`) if it is ever called. ``config.prior_family`` is
+    already resolved (:func:`resolve_prior_family`)."""
+    from .guidance.deferred import DeferredGuidance
+    from .pretrained.families import FAMILY_LAYOUTS
+    from .pretrained.source import resolve_model_source
+
+    family = config.prior_family or "modelscope"
+    source = resolve_model_source(config.model, config.revision, True if config.offline else None, layout=FAMILY_LAYOUTS[family],
+                                  prefer_fp16=resolve_dtype(config.dtype, device) == torch.float16)
+    return DeferredGuidance(lambda: build_guidance(config, sketch, device, log),
+                            {"model": source.model_id, "revision": source.revision, "family": family})
+
+
 def _load_prior(config: RunConfig, device: torch.device):
     """The run's text-to-video components, loaded once and shared by all its guidances."""
     from .pretrained import load_text_to_video
@@ -310,7 +327,9 @@ def animate(
     :func:`~sketchmotion.writers.write_outputs`), None writes the run's frames as they are.
 
     The sketch, the motion network and the guidance (the text-to-video model) are loaded first;
-    only then is the run folder created, so a failed load leaves nothing behind. ``on_ready(steps)``
+    only then is the run folder created, so a failed load leaves nothing behind. A run of no steps
+    (``optim.steps == 0``, the joint fitter, SDS) checks the model's files but does not read its
+    weights, nor build the regularisers (:func:`deferred_guidance`). ``on_ready(steps)``
     is called once loading is done, just before the first step (the CLI starts its bar there).
     ``components``: a text-to-video model already loaded (see :func:`build_guidance`).
     """
@@ -375,6 +394,9 @@ def animate(
 
         generated = generated_clip(config, sketch, device, log, components=components, folder=folder if resume else None)
         guidance = TargetVideoGuidance(resize_frames(generated, config.optim.render_size)).to(device)
+    elif (config.optim.steps == 0 and config.optim.fitter == "joint" and components is None and not config.target
+          and not object_prompts(config, sketch)):
+        guidance = deferred_guidance(config, sketch, device, log)  # no step calls the prior: its weights are not read
     else:
         guidance = build_guidance(config, sketch, device, log, components=components)
     from .guidance.target import TargetVideoGuidance
@@ -385,9 +407,10 @@ def animate(
 
     regularizers = []
     losses = config.losses
-    if losses.lambda_length > 0 or losses.lambda_area > 0:
+    no_steps = config.optim.steps == 0 and config.optim.fitter == "joint"  # no step evaluates them (the ARAP mesh: 0.6 s on the horse)
+    if (losses.lambda_length > 0 or losses.lambda_area > 0) and not no_steps:
         regularizers.append(LengthAreaLoss(sketch, losses, periodic=config.loop).to(device))
-    if losses.lambda_arap > 0:
+    if losses.lambda_arap > 0 and not no_steps:
         regularizers.append(ARAPLoss(sketch, losses).to(device))
 
     run_dir.mkdir(parents=True, exist_ok=True)

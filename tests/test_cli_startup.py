@@ -90,3 +90,35 @@ def test_keep_freed_memory_is_applied_once_and_can_be_opted_out():
     assert off.stdout.split() == ["False", "False"]
     if sys.platform.startswith("linux"):
         assert on.stdout.split() == ["True", "True"], on.stderr
+
+
+def test_a_run_of_no_steps_checks_the_model_but_never_loads_it(tmp_path):
+    """`animate --steps 0` (the still drawing through every output) pays for what it uses: the
+    model folder is checked, diffusers and transformers are not imported, torch makes no optimiser
+    (its first one imports torch._dynamo), and the run folder has no checkpoint and no motion plot."""
+    run = tmp_path / "run"
+    out = tmp_path / "h.gif"
+    imported = _imported("animate", str(EXAMPLES / "horse.svg"), "moving right", "--model", "toy", "--steps", "0",
+                         "-o", str(out), "--run-dir", str(run))
+    assert "torch" in imported and not imported & {"diffusers", "transformers"}
+    assert out.is_file() and sorted(p.name for p in run.iterdir()) == ["animation.npz", "config.json", "filmstrip.png", "history.json"]
+    from sketchmotion.animation import Animation
+
+    animation = Animation.load(run / "animation.npz")
+    assert animation.metadata["steps"] == 0 and animation.metadata["prior"] == {"model": "toy", "revision": None, "family": "modelscope"}
+
+
+def test_a_run_of_no_steps_still_refuses_a_missing_or_incomplete_model(tmp_path):
+    from typer.testing import CliRunner
+
+    from sketchmotion_cli.app import app
+
+    incomplete = tmp_path / "model"
+    (incomplete / "unet").mkdir(parents=True)
+    (incomplete / "model_index.json").write_text(json.dumps({"_class_name": "TextToVideoSDPipeline"}))
+    for model, words in ((tmp_path / "nowhere", "does not exist"), (incomplete, "is incomplete")):
+        run = tmp_path / f"run-{model.name}"
+        result = CliRunner().invoke(app, ["animate", str(EXAMPLES / "horse.svg"), "moving right", "--model", str(model),
+                                          "--steps", "0", "--run-dir", str(run), "-o", str(tmp_path / "x.gif")])
+        assert result.exit_code != 0 and words in result.output and "Traceback" not in result.output, result.output
+        assert not run.exists() and not (tmp_path / "x.gif").exists()

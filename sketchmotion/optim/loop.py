@@ -111,6 +111,18 @@ class GuidedView:
     weight: float = 1.0
 
 
+def _no_steps(model: torch.nn.Module) -> OptimResult:
+    """The result of a run of no steps: the network's first output, no history (the paper
+    schedule's refinement MLP starts at the identity, so it would return the same points).
+
+    No optimiser is made (torch's first one imports ``torch._dynamo``, 1.7 s on our CPU) and no
+    checkpoint is written: a resumed 0-step run starts again from step 0 and gets the same frames.
+    """
+    with torch.no_grad():
+        points = model().points
+    return OptimResult(points.detach().float().cpu(), [], 0, interrupted=False)
+
+
 def optimise(
     sketch: Sketch,
     model: torch.nn.Module,
@@ -149,6 +161,9 @@ def optimise(
     widths = sketch.segment_widths.to(device, dtype)
     unit = REFERENCE_CANVAS / sketch.canvas_size
     schedule_paper = config.regularizer_schedule == "paper" and bool(regularizers)
+
+    if config.steps == 0:  # nothing to optimise: the rest pose's frames, no optimiser and no checkpoint
+        return _no_steps(model)
 
     # ---- optimisers (both paths, both zeroed before every pass), refinement MLP, random generator
     betas, eps = tuple(config.adam_betas), config.adam_eps

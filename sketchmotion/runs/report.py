@@ -200,8 +200,9 @@ def write_run_pictures(run_dir: str | os.PathLike, *, size: int = FILMSTRIP_SIZE
 
     The folder holds ``animation.npz`` and, from ``animate``, ``history.json`` and ``config.json``.
     ``losses.png`` is left out when there is no history (or it has no loss terms) and ``motion.png``
-    when the animation has a single frame; the filmstrip shows up to ``filmstrip_frames`` frames
-    ``size`` px wide.
+    when the animation has a single frame or was made by a run of no steps (its ``steps`` metadata
+    is 0: the only motion is the network's initialisation, a tenth of a pixel); the filmstrip shows
+    up to ``filmstrip_frames`` frames ``size`` px wide.
 
     Returns:
         the written paths.
@@ -219,7 +220,7 @@ def write_run_pictures(run_dir: str | os.PathLike, *, size: int = FILMSTRIP_SIZE
     history = folder.history()
     if loss_series(history):
         written.append(plot_losses(history, folder.picture_path(LOSSES_PICTURE), title))
-    if animation.num_frames > 1:
+    if animation.num_frames > 1 and animation.metadata.get("steps") != 0:
         written.append(plot_motion(animation, folder.picture_path(MOTION_PICTURE), title))
     written += write_outputs(animation, [folder.picture_path(FILMSTRIP_PICTURE)], size=size, filmstrip_frames=filmstrip_frames)
     return written
