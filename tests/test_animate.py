@@ -234,3 +234,30 @@ def test_non_finite_loss_stops_and_keeps_last_checkpoint(tmp_path):
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
     assert state["step"] == 2
     assert all(torch.isfinite(v).all() for v in state["model"].values())
+
+
+def test_the_checkpoint_writer_copies_a_state_unless_it_is_the_last(tmp_path):
+    """A periodic checkpoint is a snapshot (the run goes on updating the weights while it is
+    written); the last one, of a state nothing updates again, is written without a copy."""
+    import torch
+
+    from sketchmotion.runs.folder import CheckpointWriter, load_checkpoint
+
+    weights = torch.ones(4)
+    state = {"step": 1, "model": {"w": weights}, "opt_local": {}, "opt_global": {}, "generator": torch.Generator().get_state(),
+             "torch_rng": torch.get_rng_state(), "history": [], "refiner": None, "opt_refine": None, "config": None}
+    with CheckpointWriter() as writer:
+        writer.write(tmp_path / "periodic.pt", state)
+        weights.add_(1.0)  # the optimisation's next update, while the file is being written
+    assert torch.equal(load_checkpoint(tmp_path / "periodic.pt")["model"]["w"], torch.ones(4))
+    from sketchmotion.runs import folder as folder_module
+
+    copies = []
+    original = folder_module.snapshot
+    try:
+        folder_module.snapshot = lambda value, copy=True: copies.append(copy) or original(value, copy)
+        with CheckpointWriter() as writer:
+            writer.write(tmp_path / "last.pt", state, last=True)
+    finally:
+        folder_module.snapshot = original
+    assert copies and not any(copies) and torch.equal(load_checkpoint(tmp_path / "last.pt")["model"]["w"], torch.full((4,), 2.0))

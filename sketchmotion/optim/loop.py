@@ -197,7 +197,7 @@ def optimise(
         history = list(state["history"])
         start_step = int(state["step"])
 
-    def save_checkpoint(step: int) -> None:
+    def save_checkpoint(step: int, last: bool = False) -> None:
         if checkpoint_path is None:
             return
         state = {
@@ -212,7 +212,7 @@ def optimise(
             "history": history,
             "config": config_dict,
         }
-        writer.write(checkpoint_path, state)
+        writer.write(checkpoint_path, state, last=last)  # last: nothing updates the state again, no copy
 
     views = [GuidedView(guidance)] if not isinstance(guidance, (list, tuple)) else list(guidance)
     view_segments = [None if view.segments is None else view.segments.to(device) for view in views]
@@ -332,7 +332,7 @@ def optimise(
                 if callback is not None:
                     callback(StepInfo(step, config.steps, logged, config.lr_local * factor, config.lr_global * factor, time.perf_counter() - started))
                 if step % config.checkpoint_every == 0 or step == config.steps or interrupt.requested:
-                    save_checkpoint(step)
+                    save_checkpoint(step, last=step == config.steps or interrupt.requested)
     except BaseException:
         if checkpoints is None:  # the last good checkpoint reaches the disk before the error leaves
             with contextlib.suppress(Exception):

@@ -239,17 +239,19 @@ def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any]) -> None:
         torch.save(plain, tmp)
 
 
-def snapshot(value: Any) -> Any:
+def snapshot(value: Any, copy: bool = True) -> Any:
     """A copy of a checkpoint state that later in-place updates cannot reach: every tensor copied to
-    the CPU, every dict, list and tuple rebuilt; other values (numbers, strings) are immutable."""
+    the CPU, every dict, list and tuple rebuilt; other values (numbers, strings) are immutable.
+    ``copy=False``: tensors already on the CPU are kept, not copied (for a state nothing will
+    update again)."""
     import torch
 
     if isinstance(value, torch.Tensor):
-        return value.detach().to("cpu", copy=True)
+        return value.detach().to("cpu", copy=copy)
     if isinstance(value, Mapping):
-        return {key: snapshot(item) for key, item in value.items()}
+        return {key: snapshot(item, copy) for key, item in value.items()}
     if isinstance(value, (list, tuple)):
-        return type(value)(snapshot(item) for item in value)
+        return type(value)(snapshot(item, copy) for item in value)
     return value
 
 
@@ -257,7 +259,9 @@ class CheckpointWriter:
     """Writes checkpoints (:func:`save_checkpoint`) on a background thread, one at a time.
 
     ``write(path, state)`` snapshots ``state`` (:func:`snapshot`, a memory copy) and returns at
-    once: the optimisation goes on while the file is written. The LiveSketch network's checkpoint
+    once: the optimisation goes on while the file is written. ``write(path, state, last=True)``
+    does not copy what is on the CPU: for the state of a finished run, which nothing updates again
+    (the copy of the horse's 860-MB state takes 0.7 s on our CPU). The LiveSketch network's checkpoint
     (its weights and both Adam moments, ~640 MB for 1624 control points) takes seconds to write to a
     new file, as long as tens of optimisation steps. A second ``write`` first waits for the one
     in flight; :meth:`wait` blocks until the last is on disk and raises the error it met, if any.
@@ -269,11 +273,11 @@ class CheckpointWriter:
         self._thread = None
         self._error: BaseException | None = None
 
-    def write(self, path: str | os.PathLike, state: Mapping[str, Any]) -> None:
+    def write(self, path: str | os.PathLike, state: Mapping[str, Any], last: bool = False) -> None:
         import threading
 
         self.wait()
-        copied = snapshot(dict(state))
+        copied = snapshot(dict(state), copy=not last)
 
         def work() -> None:
             try:
