@@ -216,6 +216,9 @@ class SDSGuidance:
 
     The prompt embeddings are computed once; the text encoder is then released
     (``components.text_encoder`` is set to None) unless ``config.keep_text_encoder``.
+    ``text_embeddings``: the ``(2, L, D)`` embeddings of ``[negative_prompt, prompt]`` when already
+    known (:meth:`from_pretrained` keeps them on disk, :mod:`.prompt_cache`); the components then
+    need no text encoder.
     """
 
     def __init__(
@@ -224,9 +227,10 @@ class SDSGuidance:
         prompt: str,
         negative_prompt: str = "",
         config: GuidanceConfig | None = None,
+        text_embeddings: torch.Tensor | None = None,
     ) -> None:
         self.config = config if config is not None else GuidanceConfig()
-        if components.text_encoder is None:
+        if components.text_encoder is None and text_embeddings is None:
             raise ConfigError("the text encoder of these components was already released; load them again")
         self.unet = components.unet
         self.vae = components.vae
@@ -252,8 +256,11 @@ class SDSGuidance:
             self.prior.check_size(*self.frame_shape)
         self.model = components.describe()
         # [unconditional, conditional]: the order of the classifier-free guidance batch.
-        self.text_embeddings = self.prior.encode_prompts(components.text_encoder, components.tokenizer, [negative_prompt, prompt])
-        if not self.config.keep_text_encoder:
+        if text_embeddings is not None:
+            self.text_embeddings = text_embeddings.to(device=self.device, dtype=self.dtype)
+        else:
+            self.text_embeddings = self.prior.encode_prompts(components.text_encoder, components.tokenizer, [negative_prompt, prompt])
+        if not self.config.keep_text_encoder and components.text_encoder is not None:
             components.text_encoder = None
             gc.collect()
             if self.device.type == "cuda":
@@ -285,11 +292,32 @@ class SDSGuidance:
         family: str | None = None,
     ) -> "SDSGuidance":
         """Load the components through :func:`~sketchmotion.pretrained.load_text_to_video` (``family``:
-        None = detected) and build the guidance."""
-        components = load_text_to_video(
-            model, device, dtype, revision, variant=variant, local_files_only=local_files_only, family=family
-        )
-        return cls(components, prompt, negative_prompt=negative_prompt, config=config)
+        None = detected) and build the guidance.
+
+        The prompt embeddings are kept on disk (:mod:`.prompt_cache`): when this model, its text
+        files, the prompts, the device type and dtype were seen before, the text encoder and
+        tokenizer are not loaded (unless ``config.keep_text_encoder``) and the kept embeddings,
+        bit for bit those the encoder made, are used.
+        """
+        from ..device import resolve_device, resolve_dtype
+        from ..pretrained.families import FAMILY_LAYOUTS
+        from ..pretrained.source import resolve_model_source
+        from ..pretrained.text_to_video import choose_family
+        from .prompt_cache import load_embeddings, prompt_key, save_embeddings
+
+        torch_device = resolve_device(device)
+        torch_dtype = resolve_dtype(dtype, torch_device)
+        family = choose_family(model, family)
+        source = resolve_model_source(model, revision, local_files_only, layout=FAMILY_LAYOUTS[family],
+                                      prefer_fp16=torch_dtype == torch.float16)
+        keep = config is not None and config.keep_text_encoder
+        key = None if keep else prompt_key(source, family, [negative_prompt, prompt], torch_device, torch_dtype)
+        cached = load_embeddings(key, 2, torch_dtype)
+        components = load_text_to_video(source, torch_device, torch_dtype, variant=variant, text=cached is None)
+        guidance = cls(components, prompt, negative_prompt=negative_prompt, config=config, text_embeddings=cached)
+        if cached is None:
+            save_embeddings(key, guidance.text_embeddings)
+        return guidance
 
     def describe(self) -> dict[str, Any]:
         """JSON-ready summary for run folders: model ids/versions, prompts, frame size, config."""

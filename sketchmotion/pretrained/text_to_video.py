@@ -118,13 +118,16 @@ def load_text_to_video(
     *,
     local_files_only: bool | None = None,
     family: str | None = None,
+    text: bool = True,
 ) -> TextToVideoComponents:
     """Load the denoiser, VAE, text encoder, tokenizer and scheduler of a text-to-video model one by one.
 
     ``model``: hub id, folder or an already resolved :class:`ModelSource`. ``family``: one of
     :data:`~.families.FAMILIES`, or None to detect it (:func:`choose_family`). ``dtype``: None/"auto"
     = float16 on CUDA, float32 elsewhere. ``variant``: "auto" (fp16 weights for a float16 dtype
-    when present), "fp16" (required) or None (full-precision weights required). No pipeline class
+    when present), "fp16" (required) or None (full-precision weights required). ``text=False``
+    leaves the text encoder and tokenizer unread (both None): for a guidance whose prompt
+    embeddings are already known (:mod:`sketchmotion.guidance.prompt_cache`). No pipeline class
     is used (ModelScope's ``TextToVideoSDPipeline`` is deprecated).
     """
     torch_device = resolve_device(device)
@@ -138,7 +141,7 @@ def load_text_to_video(
             model, revision, local_files_only, layout=FAMILY_LAYOUTS[family], prefer_fp16=torch_dtype == torch.float16
         )
     diffusers = require("diffusers")
-    transformers = require("transformers")
+    transformers = require("transformers") if text else None
     denoiser_part = DENOISER_PART[family]
     variants = {}
     for part in source.layout.parts:
@@ -157,25 +160,28 @@ def load_text_to_video(
         unet = _load_motion_unet(source, diffusers, diffusers_part)
     else:
         unet = diffusers_part("transformer", diffusers.WanTransformer3DModel)
+    text_encoder = tokenizer = None
     if family == "wan":
         vae = diffusers_part("vae", diffusers.AutoencoderKLWan)
-        text_encoder = load_part(source, "text_encoder", transformers.UMT5EncoderModel, dtype=torch_dtype,
-                                 variant=variants["text_encoder"])
-        tokenizer = load_part(source, "tokenizer", transformers.AutoTokenizer)
+        if text:
+            text_encoder = load_part(source, "text_encoder", transformers.UMT5EncoderModel, dtype=torch_dtype,
+                                     variant=variants["text_encoder"])
+            tokenizer = load_part(source, "tokenizer", transformers.AutoTokenizer)
         scheduler = load_part(source, "scheduler", _flow_scheduler_class(source, diffusers))
     else:
         vae = diffusers_part("vae", diffusers.AutoencoderKL)
-        text_encoder = load_part(
-            source, "text_encoder", transformers.CLIPTextModel, dtype=torch_dtype, variant=variants["text_encoder"]
-        )
-        tokenizer = load_part(source, "tokenizer", transformers.CLIPTokenizer)
+        if text:
+            text_encoder = load_part(
+                source, "text_encoder", transformers.CLIPTextModel, dtype=torch_dtype, variant=variants["text_encoder"]
+            )
+            tokenizer = load_part(source, "tokenizer", transformers.CLIPTokenizer)
         scheduler = load_part(source, "scheduler", diffusers.DDPMScheduler)
     if denoiser_part != "unet":
         variants["unet"] = variants.pop(denoiser_part)
     return TextToVideoComponents(
         unet=freeze(unet, torch_device),
         vae=freeze(vae, torch_device),
-        text_encoder=freeze(text_encoder, torch_device),
+        text_encoder=freeze(text_encoder, torch_device) if text_encoder is not None else None,
         tokenizer=tokenizer,
         scheduler=scheduler,
         model_id=source.model_id,

@@ -1,0 +1,112 @@
+"""Prompt embeddings kept on disk: a repeat of a prompt loads no text encoder and guides bit for bit
+as the first run; a changed text encoder, a damaged entry or the cache turned off encodes again."""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import pytest
+import torch
+
+from sketchmotion.guidance import GuidanceConfig, SDSGuidance
+from sketchmotion.pretrained import text_to_video
+from sketchmotion.testing import TINY_FRAME_SIZE
+
+PROMPT = "a galloping horse"
+
+
+@pytest.fixture
+def model(shared_tiny_model, tmp_path):
+    folder = tmp_path / "model"
+    shutil.copytree(shared_tiny_model, folder)
+    return folder
+
+
+@pytest.fixture
+def cache(monkeypatch, tmp_path):
+    folder = tmp_path / "cache"
+    monkeypatch.setenv("SKETCHMOTION_CACHE_DIR", str(folder))
+    return folder
+
+
+@pytest.fixture
+def loaded_parts(monkeypatch):
+    """The parts ``load_text_to_video`` reads, in order."""
+    parts: list[str] = []
+    original = text_to_video.load_part
+
+    def counting(source, part, *args, **kwargs):
+        parts.append(part)
+        return original(source, part, *args, **kwargs)
+
+    monkeypatch.setattr(text_to_video, "load_part", counting)
+    return parts
+
+
+def _guide(guidance: SDSGuidance) -> tuple[torch.Tensor, torch.Tensor]:
+    frames = torch.rand(8, 3, TINY_FRAME_SIZE, TINY_FRAME_SIZE, generator=torch.Generator().manual_seed(0)).requires_grad_(True)
+    result = guidance(frames, 0, generator=torch.Generator().manual_seed(1))
+    result.loss.backward()
+    return result.loss.detach(), frames.grad
+
+
+def test_a_repeated_prompt_reads_no_text_encoder_and_guides_bit_for_bit(model, cache, loaded_parts):
+    first = SDSGuidance.from_pretrained(model, PROMPT, device="cpu")
+    assert "text_encoder" in loaded_parts and "tokenizer" in loaded_parts
+    [entry] = list((cache / "prompts").iterdir())
+    assert entry.suffix == ".safetensors" and entry.stat().st_size < 1 << 20
+    loaded_parts.clear()
+    again = SDSGuidance.from_pretrained(model, PROMPT, device="cpu")
+    assert "text_encoder" not in loaded_parts and "tokenizer" not in loaded_parts and "unet" in loaded_parts
+    assert torch.equal(first.text_embeddings, again.text_embeddings)
+    (loss_a, grad_a), (loss_b, grad_b) = _guide(first), _guide(again)
+    assert torch.equal(loss_a, loss_b) and torch.equal(grad_a, grad_b)
+    loaded_parts.clear()
+    SDSGuidance.from_pretrained(model, "another prompt", device="cpu")  # another prompt: another entry
+    assert "text_encoder" in loaded_parts and len(list((cache / "prompts").iterdir())) == 2
+
+
+def test_a_changed_text_encoder_or_a_damaged_entry_is_encoded_again(model, cache, loaded_parts):
+    first = SDSGuidance.from_pretrained(model, PROMPT, device="cpu")
+    [entry] = list((cache / "prompts").iterdir())
+    weights = next((model / "text_encoder").glob("*.safetensors"))
+    info = weights.stat()
+    os.utime(weights, ns=(info.st_atime_ns, info.st_mtime_ns + 10**9))  # a replaced file: a new key
+    loaded_parts.clear()
+    SDSGuidance.from_pretrained(model, PROMPT, device="cpu")
+    assert "text_encoder" in loaded_parts and len(list((cache / "prompts").iterdir())) == 2
+    [newest] = [path for path in (cache / "prompts").iterdir() if path != entry]
+    for damage in (b"not a safetensors file", None):
+        if damage is None:  # a well-formed file of the wrong form: one prompt instead of two
+            from safetensors.torch import save
+
+            damage = save({"embeddings": first.text_embeddings[:1].contiguous()})
+        newest.write_bytes(damage)
+        loaded_parts.clear()
+        again = SDSGuidance.from_pretrained(model, PROMPT, device="cpu")
+        assert "text_encoder" in loaded_parts and torch.equal(again.text_embeddings, first.text_embeddings)
+    loaded_parts.clear()
+    SDSGuidance.from_pretrained(model, PROMPT, device="cpu")  # the damaged entry was written anew
+    assert "text_encoder" not in loaded_parts
+
+
+def test_no_cache_when_it_is_off_or_the_text_encoder_is_kept(model, cache, loaded_parts, monkeypatch):
+    SDSGuidance.from_pretrained(model, PROMPT, device="cpu", config=GuidanceConfig(keep_text_encoder=True))
+    assert not (cache / "prompts").exists()
+    monkeypatch.setenv("SKETCHMOTION_CACHE_DIR", "off")
+    SDSGuidance.from_pretrained(model, PROMPT, device="cpu")
+    loaded_parts.clear()
+    SDSGuidance.from_pretrained(model, PROMPT, device="cpu")
+    assert "text_encoder" in loaded_parts and not cache.exists()
+
+
+def test_a_cache_entry_behind_a_link_is_not_read(model, cache, loaded_parts, tmp_path):
+    SDSGuidance.from_pretrained(model, PROMPT, device="cpu")
+    [entry] = list((cache / "prompts").iterdir())
+    elsewhere = tmp_path / "elsewhere.safetensors"
+    shutil.move(entry, elsewhere)
+    entry.symlink_to(elsewhere)
+    loaded_parts.clear()
+    SDSGuidance.from_pretrained(model, PROMPT, device="cpu")
+    assert "text_encoder" in loaded_parts
