@@ -27,7 +27,7 @@ def _terms_text(terms: dict[str, float]) -> str:
 
 _SETTINGS_OF_OPTION = {
     "steps": ("optim.steps",), "frames": ("optim.num_frames",), "size": ("optim.render_size",),
-    "seed": ("optim.seed",), "motion": ("motion_kind",), "schedule": ("optim.regularizer_schedule",),
+    "seed": ("optim.seed",), "motion": ("motion_kind",), "local_space": ("motion.local_space",), "schedule": ("optim.regularizer_schedule",),
     "passes": ("optim.passes",), "lambda_length": ("losses.lambda_length",), "lambda_area": ("losses.lambda_area",),
     "lambda_arap": ("losses.lambda_arap",), "guidance_scale": ("optim.guidance_scale_local", "guidance.guidance_scale"),
     "guidance_scale_global": ("optim.guidance_scale_global",), "lr_local": ("optim.lr_local",),
@@ -93,7 +93,7 @@ def animate(
     prompt: Annotated[Optional[str], typer.Argument(help="Text prompt describing the motion (optional with --target).", show_default=False)] = None,
     output: Annotated[Optional[List[str]], typer.Option("--output", "-o", metavar="FILE", help="Output: .gif .mp4 .svg .png .html .lottie.json or DIR/; repeatable.", rich_help_panel=INPUT_OUTPUT)] = None,
     preset: Annotated[Preset, typer.Option(metavar="NAME", help=PRESET_HELP, rich_help_panel=METHOD)] = Preset.paper,
-    steps: Annotated[Optional[int], typer.Option(metavar="N", help="Optimisation steps (preset default: 1000; fast: 200). 0: the still drawing through every output; the model is checked, not loaded.", min=0, rich_help_panel=RUN)] = None,
+    steps: Annotated[Optional[int], typer.Option(metavar="N", help="Optimisation steps (preset: 1000; fast: 200); 0: the still drawing.", min=0, rich_help_panel=RUN)] = None,
     frames: Annotated[Optional[int], typer.Option(metavar="N", help="Number of frames (default 24; with --target, the target's).", min=2, max=128, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
     size: Annotated[int, typer.Option(metavar="PX", help="Frame size the guidance sees.", min=8, max=2048, rich_help_panel=INPUT_OUTPUT)] = 256,
     fps: Annotated[Optional[float], typer.Option(metavar="FPS", help="Output frame rate: keyframes resampled in time (default: as run).", min=0.1, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
@@ -110,6 +110,7 @@ def animate(
     resume: Annotated[Optional[Path], typer.Option(metavar="DIR", help="Continue the run in this folder.", file_okay=False, exists=True, rich_help_panel=RUN)] = None,
     target: Annotated[Optional[Path], typer.Option(metavar="FILE", help="Follow this motion (.npz, .gif, .mp4) instead of a prompt.", dir_okay=False, rich_help_panel=INPUT_OUTPUT)] = None,
     motion: Annotated[MotionKind, typer.Option(metavar="NAME", help="Motion network: livesketch (the paper's) or field (compact).", rich_help_panel=METHOD)] = MotionKind.livesketch,
+    local_space: Annotated[Optional[str], typer.Option(metavar="NAME", help="Local path: free (LiveSketch) or nonaffine (no affine part).", show_default=False, rich_help_panel=METHOD)] = None,
     schedule: Annotated[Schedule, typer.Option(metavar="NAME", help="How LA and ARAP enter: joint (one backward) or paper (refined).", rich_help_panel=REGULARISERS)] = Schedule.joint,
     passes: Annotated[Optional[Passes], typer.Option(metavar="NAME", help="Guidance passes per step: fused (default), two or single.", show_default=False, rich_help_panel=METHOD)] = None,
     vae_chunk: Annotated[str, typer.Option(metavar="MODE", help="VAE graph: auto, all (one graph) or N frames re-encoded at once.", rich_help_panel=PRIOR)] = "auto",
@@ -204,6 +205,7 @@ def animate(
             "prior_family": prior_family.value if prior_family is not None else None,
             "device": device.value, "dtype": dtype.value, "canvas_size": canvas, "fit": fit.value,
             "max_segment_length": max_segment_length, "loop": loop, "motion_kind": motion.value, "preset": preset.value,
+            "motion.local_space": local_space,
             "objects": objects, "object_prompts": prompts_by_object or None, "method": method,
             "generation.strength": strength, "generation.steps": sample_steps, "generation.sampler": sampler,
             "generation.anchor_first": anchor_first,

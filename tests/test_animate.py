@@ -261,3 +261,18 @@ def test_the_checkpoint_writer_copies_a_state_unless_it_is_the_last(tmp_path):
     finally:
         folder_module.snapshot = original
     assert copies and not any(copies) and torch.equal(load_checkpoint(tmp_path / "last.pt")["model"]["w"], torch.full((4,), 2.0))
+
+
+def test_local_space_from_the_cli(tiny_model, tmp_path):
+    """--local-space nonaffine is recorded in config.json and shapes the run's local offsets; a
+    name it does not know is one line and exit 2, before anything is written."""
+    wine = ROOT / "examples" / "wine_glass.svg"
+    run = tmp_path / "run"
+    result = _cli("animate", wine, "a wine glass", "--model", tiny_model, "--steps", "2", "--frames", "4", "--size", "64",
+                  "--motion", "field", "--device", "cpu", "--local-space", "nonaffine", "--run-dir", run)
+    assert result.exit_code == 0, result.output
+    assert json.loads((run / "config.json").read_text())["motion"]["local_space"] == "nonaffine"
+    bad = runner.invoke(app, ["animate", str(wine), "a wine glass", "--model", str(tiny_model), "--local-space", "rigid",
+                              "--run-dir", str(tmp_path / "bad")])
+    assert bad.exit_code == 2 and "local_space" in bad.output and "Traceback" not in bad.output, bad.output
+    assert not (tmp_path / "bad").exists()

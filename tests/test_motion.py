@@ -337,3 +337,22 @@ def test_livesketch_at_realistic_size():
     assert (out.points - sketch.points).norm(dim=-1).max() < 0.5
     out.points.sum().backward()
     assert all(p.grad is not None for p in model.parameters())
+
+
+@pytest.mark.parametrize("kind", ["livesketch", "field"])
+def test_a_nonaffine_local_path_adds_no_affine_motion(kind):
+    """--local-space nonaffine: every frame's local offsets have no least-squares affine part over
+    the rest points (the global path makes all of that); free (LiveSketch) offsets do have one."""
+    sketch = _sketch(num_strokes=4)
+    for space, affine_free in (("free", False), ("nonaffine", True)):
+        model = build_motion_model(kind, sketch, 4, MotionConfig(local_space=space, output_init_gain=1.0))
+        loss = _random_loss(model())
+        loss.backward()  # every parameter still receives gradient
+        assert all(p.grad is not None for p in model.parameters())
+        local = model().local_offsets.detach().double()  # (F, P, 2)
+        design = torch.cat([torch.ones(sketch.num_points, 1, dtype=torch.float64), sketch.points.double()], dim=1)
+        coefficients = torch.linalg.lstsq(design.expand(4, -1, -1), local).solution  # (F, 3, 2)
+        size = local.abs().max()
+        assert bool(coefficients.abs().max() < 1e-6 * size) == affine_free, (space, coefficients.abs().max(), size)
+    with pytest.raises(ConfigError, match="local_space"):
+        MotionConfig(local_space="rigid")

@@ -69,6 +69,26 @@ def retarget_linear(layer: nn.Linear, inputs: torch.Tensor, targets: torch.Tenso
     layer.bias.add_(change[:, -1].to(layer.bias))
 
 
+def _affine_fit(rest: torch.Tensor, point_object: torch.Tensor, num_objects: int) -> torch.Tensor:
+    """``(P, P)`` ``I − A (AᵀA)⁺ Aᵀ`` per object (block-diagonal), ``A = [1, x, y]`` of its rest points
+    ``rest (P, 2)`` px (centred and scaled for conditioning): applied to offsets ``(P, 2)`` it removes
+    their least-squares affine part."""
+    count = rest.shape[0]
+    if rest.is_meta:  # the cost estimate builds networks on the meta device
+        return torch.empty(count, count, dtype=rest.dtype, device="meta")
+    projector = torch.eye(count, dtype=torch.float64, device=rest.device)
+    for obj in range(num_objects):
+        index = torch.nonzero(point_object == obj).flatten()
+        if index.numel() == 0:
+            continue
+        pts = rest[index].double()
+        pts = (pts - pts.mean(0)) / pts.std().clamp(min=1e-6)
+        design = torch.cat([torch.ones(len(index), 1, dtype=torch.float64, device=rest.device), pts], dim=1)  # (n, 3)
+        block = design @ torch.linalg.pinv(design)  # (n, n) the affine part
+        projector[index[:, None], index[None, :]] -= block
+    return projector.to(rest.dtype)
+
+
 class MotionModel(nn.Module, abc.ABC):
     """Base of the motion networks: rest pose, centre, units, parameter groups.
 
@@ -112,6 +132,8 @@ class MotionModel(nn.Module, abc.ABC):
         counts = torch.bincount(point_object, minlength=self.num_objects).clamp(min=1).to(rest.dtype)
         centres = torch.zeros(self.num_objects, 2, dtype=rest.dtype, device=rest.device).index_add_(0, point_object, rest) / counts[:, None]
         self.register_buffer("object_centres", centres, persistent=False)
+        if config.local_space == "nonaffine":
+            self.register_buffer("affine_fit", _affine_fit(rest, point_object, self.num_objects), persistent=False)
         self.local_modules = nn.ModuleList()
         self.global_modules = nn.ModuleList()
 
@@ -122,6 +144,8 @@ class MotionModel(nn.Module, abc.ABC):
     def _output(self, local_ref: torch.Tensor, affines: torch.Tensor) -> MotionOutput:
         """Assemble the output from local offsets in reference px ``(F, P, 2)`` and the objects'
         ``affines (F, O, 2, 3)`` in canvas px (each about its object's centre)."""
+        if self.config.local_space == "nonaffine":  # (P, P) projector onto the offsets no affine makes
+            local_ref = torch.einsum("pq,fqc->fpc", self.affine_fit.to(local_ref), local_ref)
         local_offsets = local_ref * self.unit
         if self.num_objects == 1:
             affine = affines[:, 0]

@@ -70,6 +70,12 @@ class MotionConfig:
     cycles of 24, 12, 8 and 6 frames of a 24-frame clip, 2 (cycles of 8 and 4 frames) of an
     8-frame one. Lower: smoother loops."""
 
+    local_space: Literal["free", "nonaffine"] = "free"
+    """Both networks: what the local path may add. ``free`` (LiveSketch): any offset per point and
+    frame. ``nonaffine``: each frame's offsets minus their least-squares affine part over each
+    object's rest points (``δ − A (AᵀA)⁺ Aᵀ δ``, ``A = [1, x, y]``), so the local path makes only
+    what the global path's affine cannot, and its gradient is the pull's non-affine part."""
+
     def __post_init__(self) -> None:
         if not isinstance(self.hidden, int) or isinstance(self.hidden, bool) or self.hidden < 2 or self.hidden % 2:
             raise ConfigError(f"motion.hidden must be an even integer >= 2, got {self.hidden!r}")
@@ -91,5 +97,7 @@ class MotionConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value <= 16:
                 raise ConfigError(f"motion.{name} must be an integer in [0, 16], got {value!r}")
+        if self.local_space not in ("free", "nonaffine"):
+            raise ConfigError(f"motion.local_space must be 'free' or 'nonaffine', got {self.local_space!r}")
         if self.max_parameters is not None and not (isinstance(self.max_parameters, int) and self.max_parameters > 0):
             raise ConfigError(f"motion.max_parameters must be a positive integer or None, got {self.max_parameters!r}")
