@@ -75,13 +75,14 @@ LIBRARY_STAGES = (
 """Library entry points a profile reports beside the project's own functions (file suffix, function, label)."""
 
 
-def _profile(args: list[str], top: int = 14) -> str:
+def _profile(args: list[str], top: int = 14, env: dict[str, str] | None = None) -> str:
     """Where a fresh process's time goes: cumulative seconds of the project's own functions (the
     ``top`` largest, one line each, wrappers of the CLI left out) and of :data:`LIBRARY_STAGES`,
     from cProfile. Stages nest (the run contains the UNet's calls), so the column does not add up."""
     with tempfile.TemporaryDirectory() as folder:
         stats_path = Path(folder) / "run.prof"
-        subprocess.run([PYTHON, "-m", "cProfile", "-o", str(stats_path), *args], check=True, capture_output=True, cwd=ROOT)
+        subprocess.run([PYTHON, "-m", "cProfile", "-o", str(stats_path), *args], check=True, capture_output=True, cwd=ROOT,
+                       env={**os.environ, **(env or {})})
         stats = pstats.Stats(str(stats_path)).stats  # {(file, line, function): (cc, nc, tottime, cumtime, callers)}
     total = max(entry[3] for entry in stats.values())
     own, library = [], {}
@@ -105,7 +106,7 @@ def _profile(args: list[str], top: int = 14) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--skip", default="", help="comma-separated rows to leave out: help, steps0, demo, test, network")
+    parser.add_argument("--skip", default="", help="comma-separated rows to leave out: help, steps0, demo, demo-again, test, network")
     parser.add_argument("--profile", action="store_true", help="add each command's top profile items")
     parser.add_argument("--out", type=Path, default=None, help="also write the table to this file")
     args = parser.parse_args()
@@ -119,19 +120,29 @@ def main() -> None:
             "help": ("`sketchmotion --help`", [*cli, "--help"], args.repeat),
             "steps0": ("`animate horse --model toy --steps 0`",
                        [*cli, "animate", str(HORSE), "moving right", "--model", "toy", "--steps", "0", "-o", str(tmp / "h0.gif"), "--run-dir", str(tmp / "h0")], args.repeat),
-            "demo": ("README demo (`animate horse \"moving right\" --model toy -o horse.gif`)",
+            "demo": ("README demo (`animate horse \"moving right\" --model toy -o horse.gif`), a first run",
                      [*cli, "animate", str(HORSE), "moving right", "--model", "toy", "-o", str(tmp / "demo.gif"), "--run-dir", str(tmp / "demo")], 1),
+            "demo-again": ("the same demo again (its estimate and prompt embeddings kept)",
+                           [*cli, "animate", str(HORSE), "moving right", "--model", "toy", "-o", str(tmp / "demo.gif"), "--run-dir", str(tmp / "demo")], 1),
         }
+        # sketchmotion's own cache (estimate counts, prompt embeddings): empty before each first run, kept for "again"
+        caches = {"steps0": tmp / "cache-steps0", "demo": tmp / "cache-demo", "demo-again": tmp / "cache-demo"}
         for key, (label, command, repeat) in commands.items():
-            if key in skip:
+            if key in skip or (key == "demo-again" and "demo" in skip):
                 continue
+            env = {"SKETCHMOTION_CACHE_DIR": str(caches[key])} if key in caches else None
             if key != "help":
+                for leftover in (tmp / "h0", tmp / "demo", *([caches[key]] if key in ("steps0", "demo") else [])):
+                    subprocess.run(["rm", "-rf", str(leftover)], check=True)
+            seconds = _wall(command, env=env, repeat=repeat)
+            note = f"median of {repeat}" if repeat > 1 else "one run"
+            rows.append((label, f"{seconds:.2f} s", note + (", sketchmotion's cache empty" if key == "demo" else "")))
+            if args.profile:
+                if key in ("steps0", "demo"):  # the profile's own run starts from an empty cache too
+                    subprocess.run(["rm", "-rf", str(caches[key])], check=True)
                 for leftover in (tmp / "h0", tmp / "demo"):
                     subprocess.run(["rm", "-rf", str(leftover)], check=True)
-            seconds = _wall(command, repeat=repeat)
-            rows.append((label, f"{seconds:.2f} s", f"median of {repeat}" if repeat > 1 else "one run"))
-            if args.profile:
-                profiles.append((label, _profile(command[2:] if command[0] == PYTHON else command)))
+                profiles.append((label, _profile(command[2:] if command[0] == PYTHON else command, env=env)))
         if "network" not in skip:
             import json
 

@@ -1,9 +1,10 @@
 """Prompt embeddings kept on disk between runs: a repeat run of a prompt reads no text encoder.
 
 SDS encodes its two prompts (the negative and the run's) once, then releases the text encoder. A
-run that repeats a prompt (another seed, preset or drawing) would load that encoder and import
-its library again for the same ``(2, L, D)`` numbers: on our CPU 1.9 s of transformers' imports
-for the toy prior; for ModelScope's prior, reading its ~700 MB OpenCLIP text encoder as well.
+run that repeats a prompt (another seed, preset or drawing) would load that encoder again for the
+same ``(2, L, D)`` numbers: for the toy prior 0.35 s on our CPU (transformers' CLIP code and the
+tiny encoder's weights; diffusers has imported the rest of transformers already), for
+ModelScope's prior its ~700 MB OpenCLIP text encoder, read from disk and moved to the device.
 :func:`prompt_key` names what the numbers depend on -- the model (hub id and revision, or folder),
 its family, a fingerprint of every file of its ``text_encoder/`` and ``tokenizer/`` (name, size,
 modification time: a changed or replaced file is a new key), the prompts, the device type and
