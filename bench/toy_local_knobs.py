@@ -1,9 +1,11 @@
 """Do SDS-side settings bring out the toy prior's local motions? One line of JSON per run.
 
     .venv/bin/python bench/toy_local_knobs.py [--drawings heart,heart-fill] [--prompts swaying,waving,flapping]
-        [--seed 0] [--threads 1] > bench/results/toy_local_knobs.jsonl
+        [--seed 0] [--threads 1] [--model toy|DIR] [--knobs '[{"motion.local_space": "nonaffine"}]']
+        > bench/results/toy_local_knobs.jsonl
 
-Each setting of :data:`KNOBS` (the toy's defaults first) animates every drawing x prompt through
+Each setting of :data:`KNOBS` (the toy's defaults first), or of ``--knobs`` (a JSON list of
+settings), animates every drawing x prompt through
 :func:`bench.toy_prior.run_one` (what ``animate --model toy`` does, with those settings given) and
 prints the model-free judge's verdict (``judged``: the best prompt, ``judged_ok``: the prompted one
 and over its threshold, ``own_score``: its score in threshold units).
@@ -44,14 +46,17 @@ def main() -> None:
     parser.add_argument("--prompts", default="swaying,waving,flapping")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--model", default=TOY_MODEL, help="the shipped toy prior or a candidate's folder")
+    parser.add_argument("--knobs", type=json.loads, default=None, help="a JSON list of settings to try instead of KNOBS")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    components = load_text_to_video(TOY_MODEL, device="cpu")
+    components = load_text_to_video(args.model, device="cpu")
     keys = ("sketch", "prompt", "seed", "judged", "judged_ok", "own_score", "seconds", "step_s", "length_change", "arap_energy")
-    for settings in KNOBS:
+    for settings in args.knobs if args.knobs is not None else KNOBS:
         for drawing in args.drawings.split(","):
             for prompt in args.prompts.split(","):
-                row = toy_prior.run_one(components, toy_prior.find_drawing(drawing), motion_of(prompt), args.seed, dict(settings))
+                row = toy_prior.run_one(components, toy_prior.find_drawing(drawing), motion_of(prompt), args.seed, dict(settings),
+                                        model=args.model)
                 print(json.dumps({key: row[key] for key in keys} | {"settings": settings}), flush=True)
 
 
