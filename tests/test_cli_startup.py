@@ -122,26 +122,3 @@ def test_a_run_of_no_steps_still_refuses_a_missing_or_incomplete_model(tmp_path)
                                           "--steps", "0", "--run-dir", str(run), "-o", str(tmp_path / "x.gif")])
         assert result.exit_code != 0 and words in result.output and "Traceback" not in result.output, result.output
         assert not run.exists() and not (tmp_path / "x.gif").exists()
-
-
-def test_a_repeated_prompt_does_not_import_the_text_encoders_library(tmp_path, monkeypatch):
-    """The second run of a prompt takes its embeddings from the cache (sketchmotion.guidance.prompt_cache):
-    transformers' CLIP model code is never imported, and the run is the same."""
-    monkeypatch.setenv("SKETCHMOTION_CACHE_DIR", str(tmp_path / "cache"))
-    probe = _PROBE.replace('"numpy")', '"numpy", "transformers.models.clip.modeling_clip")')
-    imported = []
-    for name in ("first", "again"):
-        args = ["animate", str(EXAMPLES / "wine_glass.svg"), "moving right", "--model", "toy", "--steps", "1", "--frames", "4",
-                "--run-dir", str(tmp_path / name)]
-        done = subprocess.run([sys.executable, "-c", probe, json.dumps(args)], capture_output=True, text=True, timeout=300,
-                              env={**os.environ, "COLUMNS": "100"})
-        line = [row for row in done.stderr.splitlines() if row.startswith("IMPORTED ")]
-        assert line, done.stderr
-        imported.append(set(json.loads(line[-1][len("IMPORTED "):])))
-    assert "transformers.models.clip.modeling_clip" in imported[0] and "transformers.models.clip.modeling_clip" not in imported[1]
-    from sketchmotion.animation import Animation
-
-    first, again = (Animation.load(tmp_path / name / "animation.npz").points for name in ("first", "again"))
-    import torch
-
-    assert torch.equal(first, again)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import shutil
+from pathlib import Path
 
 import pytest
 import torch
@@ -110,3 +111,24 @@ def test_a_cache_entry_behind_a_link_is_not_read(model, cache, loaded_parts, tmp
     loaded_parts.clear()
     SDSGuidance.from_pretrained(model, PROMPT, device="cpu")
     assert "text_encoder" in loaded_parts
+
+
+def test_a_repeated_run_from_the_cli_reads_no_text_encoder(cache, loaded_parts, tmp_path):
+    """`animate` goes through the cache: the second run of a prompt loads the UNet and VAE only,
+    and makes the same frames."""
+    from typer.testing import CliRunner
+
+    from sketchmotion.animation import Animation
+    from sketchmotion_cli.app import app
+
+    wine = Path(__file__).resolve().parents[1] / "examples" / "wine_glass.svg"
+    parts = []
+    for run in ("first", "again"):
+        loaded_parts.clear()
+        result = CliRunner().invoke(app, ["animate", str(wine), "moving right", "--model", "toy", "--steps", "1", "--frames", "4",
+                                          "--run-dir", str(tmp_path / run)])
+        assert result.exit_code == 0, result.output
+        parts.append(list(loaded_parts))
+    assert "text_encoder" in parts[0] and "text_encoder" not in parts[1] and "unet" in parts[1]
+    first, again = (Animation.load(tmp_path / run / "animation.npz").points for run in ("first", "again"))
+    assert torch.equal(first, again)
