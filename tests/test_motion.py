@@ -356,3 +356,21 @@ def test_a_nonaffine_local_path_adds_no_affine_motion(kind):
         assert bool(coefficients.abs().max() < 1e-6 * size) == affine_free, (space, coefficients.abs().max(), size)
     with pytest.raises(ConfigError, match="local_space"):
         MotionConfig(local_space="rigid")
+
+
+def test_a_nonaffine_local_path_removes_each_objects_affine_part():
+    from pathlib import Path
+
+    from sketchmotion.svg.objects import assign_objects
+    from sketchmotion.svg.reader import load_sketch
+
+    scene = assign_objects(load_sketch(Path(__file__).resolve().parents[1] / "examples" / "kite_and_ball.svg"), "auto")
+    assert scene.num_objects >= 2
+    model = build_motion_model("field", scene, 4, MotionConfig(local_space="nonaffine", output_init_gain=1.0))
+    local = model().local_offsets.detach().double()
+    for obj in range(scene.num_objects):
+        index = torch.nonzero(scene.point_object == obj).flatten()
+        design = torch.cat([torch.ones(len(index), 1, dtype=torch.float64), scene.points[index].double()], dim=1)
+        part = local[:, index]
+        coefficients = torch.linalg.lstsq(design.expand(4, -1, -1), part).solution
+        assert coefficients.abs().max() < 1e-6 * part.abs().max() and part.abs().max() > 0

@@ -69,24 +69,27 @@ def retarget_linear(layer: nn.Linear, inputs: torch.Tensor, targets: torch.Tenso
     layer.bias.add_(change[:, -1].to(layer.bias))
 
 
-def _affine_fit(rest: torch.Tensor, point_object: torch.Tensor, num_objects: int) -> torch.Tensor:
-    """``(P, P)`` ``I − A (AᵀA)⁺ Aᵀ`` per object (block-diagonal), ``A = [1, x, y]`` of its rest points
-    ``rest (P, 2)`` px (centred and scaled for conditioning): applied to offsets ``(P, 2)`` it removes
-    their least-squares affine part."""
-    count = rest.shape[0]
+def _affine_basis(rest: torch.Tensor, point_object: torch.Tensor, num_objects: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(design (P, 3·O), solve (3·O, P))`` of each object's affine offsets over its rest points
+    ``rest (P, 2)`` px: object ``o``'s columns are ``A_o = [1, x, y]`` of its points (centred and
+    scaled for conditioning) and its rows of ``solve`` are ``A_o⁺``, so that for offsets ``δ (P, 2)``
+    ``design @ (solve @ δ)`` is their least-squares affine part per object (O(P) per frame)."""
+    count, objects = rest.shape[0], max(int(num_objects), 1)
     if rest.is_meta:  # the cost estimate builds networks on the meta device
-        return torch.empty(count, count, dtype=rest.dtype, device="meta")
-    projector = torch.eye(count, dtype=torch.float64, device=rest.device)
-    for obj in range(num_objects):
+        return (torch.empty(count, 3 * objects, dtype=rest.dtype, device="meta"),
+                torch.empty(3 * objects, count, dtype=rest.dtype, device="meta"))
+    design = torch.zeros(count, 3 * objects, dtype=torch.float64, device=rest.device)
+    solve = torch.zeros(3 * objects, count, dtype=torch.float64, device=rest.device)
+    for obj in range(objects):
         index = torch.nonzero(point_object == obj).flatten()
         if index.numel() == 0:
             continue
         pts = rest[index].double()
         pts = (pts - pts.mean(0)) / pts.std().clamp(min=1e-6)
-        design = torch.cat([torch.ones(len(index), 1, dtype=torch.float64, device=rest.device), pts], dim=1)  # (n, 3)
-        block = design @ torch.linalg.pinv(design)  # (n, n) the affine part
-        projector[index[:, None], index[None, :]] -= block
-    return projector.to(rest.dtype)
+        block = torch.cat([torch.ones(len(index), 1, dtype=torch.float64, device=rest.device), pts], dim=1)  # (n, 3)
+        design[index, 3 * obj:3 * obj + 3] = block
+        solve[3 * obj:3 * obj + 3, index] = torch.linalg.pinv(block)
+    return design.to(rest.dtype), solve.to(rest.dtype)
 
 
 class MotionModel(nn.Module, abc.ABC):
@@ -133,7 +136,9 @@ class MotionModel(nn.Module, abc.ABC):
         centres = torch.zeros(self.num_objects, 2, dtype=rest.dtype, device=rest.device).index_add_(0, point_object, rest) / counts[:, None]
         self.register_buffer("object_centres", centres, persistent=False)
         if config.local_space == "nonaffine":
-            self.register_buffer("affine_fit", _affine_fit(rest, point_object, self.num_objects), persistent=False)
+            design, solve = _affine_basis(rest, point_object, self.num_objects)
+            self.register_buffer("affine_design", design, persistent=False)
+            self.register_buffer("affine_solve", solve, persistent=False)
         self.local_modules = nn.ModuleList()
         self.global_modules = nn.ModuleList()
 
@@ -144,8 +149,9 @@ class MotionModel(nn.Module, abc.ABC):
     def _output(self, local_ref: torch.Tensor, affines: torch.Tensor) -> MotionOutput:
         """Assemble the output from local offsets in reference px ``(F, P, 2)`` and the objects'
         ``affines (F, O, 2, 3)`` in canvas px (each about its object's centre)."""
-        if self.config.local_space == "nonaffine":  # (P, P) projector onto the offsets no affine makes
-            local_ref = torch.einsum("pq,fqc->fpc", self.affine_fit.to(local_ref), local_ref)
+        if self.config.local_space == "nonaffine":  # less each frame's least-squares affine part per object
+            coefficients = torch.einsum("kp,fpc->fkc", self.affine_solve.to(local_ref), local_ref)  # (F, 3·O, 2)
+            local_ref = local_ref - torch.einsum("pk,fkc->fpc", self.affine_design.to(local_ref), coefficients)
         local_offsets = local_ref * self.unit
         if self.num_objects == 1:
             affine = affines[:, 0]

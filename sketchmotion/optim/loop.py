@@ -162,7 +162,7 @@ def optimise(
     unit = REFERENCE_CANVAS / sketch.canvas_size
     schedule_paper = config.regularizer_schedule == "paper" and bool(regularizers)
 
-    if config.steps == 0:  # nothing to optimise: the rest pose's frames, no optimiser and no checkpoint
+    if config.steps == 0:  # nothing to optimise: the network's first output, no optimiser and no checkpoint
         return _no_steps(model)
 
     # ---- optimisers (both paths, both zeroed before every pass), refinement MLP, random generator
