@@ -189,19 +189,31 @@ def _object_views(config: RunConfig, sketch, device: torch.device, log, componen
     with a prompt, rendered alone, by its own; one :class:`SDSGuidance` (one text-encoder run) per
     distinct prompt, all on ONE loaded model."""
     from .guidance import SDSGuidance
+    from .guidance.prompt_cache import load_embeddings, prompt_key, resolve_prior, save_embeddings
     from .optim import GuidedView
+    from .pretrained import load_text_to_video
 
     shared_model = components is not None
-    if components is None:
-        components = _load_prior(config, device)
+    distinct = list(dict.fromkeys(([config.prompt] if config.prompt else []) + list(prompts.values())))
+    keys, cached = {}, {}
+    if components is None:  # each prompt's embeddings from the cache when kept (guidance/prompt_cache.py)
+        source, family, torch_device, dtype = resolve_prior(config.model, device, config.dtype, config.revision,
+                                                            True if config.offline else None, config.prior_family)
+        if not config.guidance.keep_text_encoder:
+            keys = {prompt: prompt_key(source, family, [config.negative_prompt, prompt], torch_device, dtype) for prompt in distinct}
+            cached = {prompt: load_embeddings(key, 2, dtype) for prompt, key in keys.items()}
+        text = not cached or any(value is None for value in cached.values())
+        components = load_text_to_video(source, torch_device, dtype, text=text)
     elif components.device != device:
         raise ConfigError(f"the loaded model is on {components.device}, the run wants {device}")
-    distinct = list(dict.fromkeys(([config.prompt] if config.prompt else []) + list(prompts.values())))
     guidances = {}
     for index, prompt in enumerate(distinct):
         keep = shared_model or index < len(distinct) - 1  # the text encoder goes after the last prompt
         settings = dataclasses.replace(config.guidance, keep_text_encoder=keep or config.guidance.keep_text_encoder)
-        guidances[prompt] = SDSGuidance(components, prompt, negative_prompt=config.negative_prompt, config=settings)
+        guidances[prompt] = SDSGuidance(components, prompt, negative_prompt=config.negative_prompt, config=settings,
+                                        text_embeddings=cached.get(prompt))
+        if prompt in keys and cached.get(prompt) is None:
+            save_embeddings(keys[prompt], guidances[prompt].text_embeddings)
     views = [GuidedView(guidances[config.prompt], None, None, OBJECT_WEIGHT)] if config.prompt else []
     for object_idx, obj in enumerate(sketch.objects):
         if obj.id in prompts:

@@ -132,3 +132,26 @@ def test_a_repeated_run_from_the_cli_reads_no_text_encoder(cache, loaded_parts, 
     assert "text_encoder" in parts[0] and "text_encoder" not in parts[1] and "unet" in parts[1]
     first, again = (Animation.load(tmp_path / run / "animation.npz").points for run in ("first", "again"))
     assert torch.equal(first, again)
+
+
+def test_a_repeated_run_with_a_prompt_per_object_reads_no_text_encoder(model, cache, loaded_parts, tmp_path):
+    """Compositional SDS (--object ID=PROMPT) keeps each prompt's embeddings too: once every prompt
+    of the run was seen, no text encoder is read, and the frames are the same."""
+    from typer.testing import CliRunner
+
+    from sketchmotion.animation import Animation
+    from sketchmotion_cli.app import app
+
+    scene = Path(__file__).resolve().parents[1] / "examples" / "kite_and_ball.svg"
+    parts = []
+    for run in ("first", "again"):
+        loaded_parts.clear()
+        result = CliRunner().invoke(app, ["animate", str(scene), "--object", "kite=moving left", "--object", "ball=moving right",
+                                          "--model", str(model), "--steps", "1", "--frames", "4", "--size", "64", "--motion", "field",
+                                          "--device", "cpu", "--run-dir", str(tmp_path / run)])
+        assert result.exit_code == 0, result.output
+        parts.append(list(loaded_parts))
+    assert parts[0].count("text_encoder") == 1 and "text_encoder" not in parts[1] and "unet" in parts[1]
+    assert len(list((cache / "prompts").iterdir())) == 2  # one entry per prompt
+    first, again = (Animation.load(tmp_path / run / "animation.npz").points for run in ("first", "again"))
+    assert torch.equal(first, again)

@@ -41,6 +41,24 @@ MAX_FINGERPRINT_FILES = 256
 _TEXT_PARTS = ("text_encoder", "tokenizer")
 
 
+def resolve_prior(model: Any, device: Any, dtype: Any, revision: str | None, local_files_only: bool | None,
+                  family: str | None) -> tuple[Any, str, torch.device, torch.dtype]:
+    """``(source, family, device, dtype)`` of a text-to-video model before anything is read: its
+    resolved :class:`~sketchmotion.pretrained.source.ModelSource` (as
+    :func:`~sketchmotion.pretrained.load_text_to_video` resolves it), its family, the device and dtype."""
+    from ..device import resolve_device, resolve_dtype
+    from ..pretrained.families import FAMILY_LAYOUTS
+    from ..pretrained.source import resolve_model_source
+    from ..pretrained.text_to_video import choose_family
+
+    torch_device = resolve_device(device)
+    torch_dtype = resolve_dtype(dtype, torch_device)
+    family = choose_family(model, family)
+    source = resolve_model_source(model, revision, local_files_only, layout=FAMILY_LAYOUTS[family],
+                                  prefer_fp16=torch_dtype == torch.float16)
+    return source, family, torch_device, torch_dtype
+
+
 def _versions() -> list[str]:
     versions = []
     for name in ("sketchmotion", "torch", "transformers"):

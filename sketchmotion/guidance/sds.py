@@ -299,17 +299,9 @@ class SDSGuidance:
         tokenizer are not loaded (unless ``config.keep_text_encoder``) and the kept embeddings,
         bit for bit those the encoder made, are used.
         """
-        from ..device import resolve_device, resolve_dtype
-        from ..pretrained.families import FAMILY_LAYOUTS
-        from ..pretrained.source import resolve_model_source
-        from ..pretrained.text_to_video import choose_family
-        from .prompt_cache import load_embeddings, prompt_key, save_embeddings
+        from .prompt_cache import load_embeddings, prompt_key, resolve_prior, save_embeddings
 
-        torch_device = resolve_device(device)
-        torch_dtype = resolve_dtype(dtype, torch_device)
-        family = choose_family(model, family)
-        source = resolve_model_source(model, revision, local_files_only, layout=FAMILY_LAYOUTS[family],
-                                      prefer_fp16=torch_dtype == torch.float16)
+        source, family, torch_device, torch_dtype = resolve_prior(model, device, dtype, revision, local_files_only, family)
         keep = config is not None and config.keep_text_encoder
         key = None if keep else prompt_key(source, family, [negative_prompt, prompt], torch_device, torch_dtype)
         cached = load_embeddings(key, 2, torch_dtype)
