@@ -116,12 +116,28 @@ def deferred_guidance(config: RunConfig, sketch, device: torch.device, log: Call
                             {"model": source.model_id, "revision": source.revision, "family": family})
 
 
-def _load_prior(config: RunConfig, device: torch.device):
-    """The run's text-to-video components, loaded once and shared by all its guidances."""
+def _load_prior(config: RunConfig, device: torch.device, prompts: Sequence[str]):
+    """``(components, embeddings, keep)``: the run's text-to-video components, loaded once and shared
+    by all its guidances, and each of ``prompts``' embeddings (of ``[negative, prompt]``) when the
+    prompt cache (:mod:`~sketchmotion.guidance.prompt_cache`) holds them, else None; the text
+    encoder is read only when one of them is missing. ``keep(prompt, embeddings)`` stores a newly
+    encoded prompt's embeddings."""
+    from .guidance.prompt_cache import load_embeddings, prompt_key, resolve_prior, save_embeddings
     from .pretrained import load_text_to_video
 
-    return load_text_to_video(config.model, device, resolve_dtype(config.dtype, device), config.revision,
-                              local_files_only=True if config.offline else None, family=config.prior_family)
+    source, family, torch_device, dtype = resolve_prior(config.model, device, config.dtype, config.revision,
+                                                        True if config.offline else None, config.prior_family)
+    keys = {}
+    if not config.guidance.keep_text_encoder:
+        keys = {prompt: prompt_key(source, family, [config.negative_prompt, prompt], torch_device, dtype) for prompt in prompts}
+    cached = {prompt: load_embeddings(keys.get(prompt), 2, dtype) for prompt in prompts}
+    components = load_text_to_video(source, torch_device, dtype, text=any(value is None for value in cached.values()))
+
+    def keep(prompt: str, embeddings: torch.Tensor) -> None:
+        if cached.get(prompt) is None:
+            save_embeddings(keys.get(prompt), embeddings)
+
+    return components, cached, keep
 
 
 def resolve_prior_family(config: RunConfig) -> str:
@@ -189,21 +205,13 @@ def _object_views(config: RunConfig, sketch, device: torch.device, log, componen
     with a prompt, rendered alone, by its own; one :class:`SDSGuidance` (one text-encoder run) per
     distinct prompt, all on ONE loaded model."""
     from .guidance import SDSGuidance
-    from .guidance.prompt_cache import load_embeddings, prompt_key, resolve_prior, save_embeddings
     from .optim import GuidedView
-    from .pretrained import load_text_to_video
 
     shared_model = components is not None
     distinct = list(dict.fromkeys(([config.prompt] if config.prompt else []) + list(prompts.values())))
-    keys, cached = {}, {}
-    if components is None:  # each prompt's embeddings from the cache when kept (guidance/prompt_cache.py)
-        source, family, torch_device, dtype = resolve_prior(config.model, device, config.dtype, config.revision,
-                                                            True if config.offline else None, config.prior_family)
-        if not config.guidance.keep_text_encoder:
-            keys = {prompt: prompt_key(source, family, [config.negative_prompt, prompt], torch_device, dtype) for prompt in distinct}
-            cached = {prompt: load_embeddings(key, 2, dtype) for prompt, key in keys.items()}
-        text = not cached or any(value is None for value in cached.values())
-        components = load_text_to_video(source, torch_device, dtype, text=text)
+    cached, keep_embeddings = {}, lambda prompt, embeddings: None
+    if components is None:  # each prompt's embeddings from the cache when kept
+        components, cached, keep_embeddings = _load_prior(config, device, distinct)
     elif components.device != device:
         raise ConfigError(f"the loaded model is on {components.device}, the run wants {device}")
     guidances = {}
@@ -212,8 +220,7 @@ def _object_views(config: RunConfig, sketch, device: torch.device, log, componen
         settings = dataclasses.replace(config.guidance, keep_text_encoder=keep or config.guidance.keep_text_encoder)
         guidances[prompt] = SDSGuidance(components, prompt, negative_prompt=config.negative_prompt, config=settings,
                                         text_embeddings=cached.get(prompt))
-        if prompt in keys and cached.get(prompt) is None:
-            save_embeddings(keys[prompt], guidances[prompt].text_embeddings)
+        keep_embeddings(prompt, guidances[prompt].text_embeddings)
     views = [GuidedView(guidances[config.prompt], None, None, OBJECT_WEIGHT)] if config.prompt else []
     for object_idx, obj in enumerate(sketch.objects):
         if obj.id in prompts:
@@ -252,9 +259,12 @@ def generated_clip(config: RunConfig, sketch, device: torch.device, log: Callabl
         raise ConfigError("--method video needs a prompt")
     from .guidance.generate import VideoGenerator
 
-    if components is None:
-        components = _load_prior(config, device)
-    generator_model = VideoGenerator(components, config.prompt, config.negative_prompt, config.generation)
+    cached, keep_embeddings = {}, lambda prompt, embeddings: None
+    if components is None:  # the prompt's embeddings from the cache when kept
+        components, cached, keep_embeddings = _load_prior(config, device, [config.prompt])
+    generator_model = VideoGenerator(components, config.prompt, config.negative_prompt, config.generation,
+                                     text_embeddings=cached.get(config.prompt))
+    keep_embeddings(config.prompt, generator_model.text_embeddings)
     height, width = generator_model.frame_shape or (config.optim.render_size,) * 2
     started = time.perf_counter()
     clip = generator_model.sample(still_clip(sketch, config.optim.num_frames, min(height, width)).to(device),

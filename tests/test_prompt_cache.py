@@ -155,3 +155,29 @@ def test_a_repeated_run_with_a_prompt_per_object_reads_no_text_encoder(model, ca
     assert len(list((cache / "prompts").iterdir())) == 2  # one entry per prompt
     first, again = (Animation.load(tmp_path / run / "animation.npz").points for run in ("first", "again"))
     assert torch.equal(first, again)
+
+
+def test_a_repeated_video_method_run_reads_no_text_encoder(model, cache, loaded_parts, tmp_path, monkeypatch):
+    """--method video samples its clip with the same kept embeddings (one entry shared with SDS),
+    and makes the frames a run without the cache makes."""
+    from typer.testing import CliRunner
+
+    from sketchmotion.animation import Animation
+    from sketchmotion_cli.app import app
+
+    wine = Path(__file__).resolve().parents[1] / "examples" / "wine_glass.svg"
+    SDSGuidance.from_pretrained(model, PROMPT, device="cpu")  # the SDS entry of the same two prompts
+    parts = []
+    for run in ("first", "again", "uncached"):
+        loaded_parts.clear()
+        if run == "uncached":
+            monkeypatch.setenv("SKETCHMOTION_CACHE_DIR", "off")
+        result = CliRunner().invoke(app, ["animate", str(wine), PROMPT, "--method", "video", "--sample-steps", "2", "--model", str(model),
+                                          "--steps", "1", "--frames", "4", "--size", "64", "--motion", "field", "--device", "cpu",
+                                          "--run-dir", str(tmp_path / run)])
+        assert result.exit_code == 0, result.output
+        parts.append(list(loaded_parts))
+    assert "text_encoder" not in parts[0] + parts[1] and "unet" in parts[1] and "text_encoder" in parts[2]
+    assert len(list((cache / "prompts").iterdir())) == 1
+    first, again, uncached = (Animation.load(tmp_path / run / "animation.npz").points for run in ("first", "again", "uncached"))
+    assert torch.equal(first, again) and torch.equal(first, uncached)

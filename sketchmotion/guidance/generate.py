@@ -75,9 +75,12 @@ class VideoGenerator:
     """
 
     def __init__(
-        self, components: TextToVideoComponents, prompt: str, negative_prompt: str = "", config: GenerationConfig | None = None
+        self, components: TextToVideoComponents, prompt: str, negative_prompt: str = "", config: GenerationConfig | None = None,
+        text_embeddings: torch.Tensor | None = None,
     ) -> None:
-        if components.text_encoder is None:
+        """``text_embeddings``: the ``(2, L, D)`` embeddings of ``[negative_prompt, prompt]`` when
+        already known (:mod:`.prompt_cache`); the components then need no text encoder."""
+        if components.text_encoder is None and text_embeddings is None:
             raise ConfigError("the text encoder of these components was already released; load them again")
         self.config = config if config is not None else GenerationConfig()
         self.config.validate()
@@ -90,7 +93,10 @@ class VideoGenerator:
         self.frame_size = None if self.frame_shape is None else min(self.frame_shape)
         self.prompt = prompt
         # [unconditional, conditional], as in SDS
-        self.text_embeddings = self.prior.encode_prompts(components.text_encoder, components.tokenizer, [negative_prompt, prompt])
+        if text_embeddings is not None:
+            self.text_embeddings = text_embeddings.to(device=self.device, dtype=self.dtype)
+        else:
+            self.text_embeddings = self.prior.encode_prompts(components.text_encoder, components.tokenizer, [negative_prompt, prompt])
 
     def _scheduler(self, scheduler):
         import diffusers
