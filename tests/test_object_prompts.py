@@ -78,6 +78,7 @@ def test_text_encoder_runs_once_per_distinct_prompt(monkeypatch):
     from sketchmotion.pipeline import build_guidance
     from sketchmotion.svg.reader import load_sketch
 
+    monkeypatch.setenv("SKETCHMOTION_CACHE_DIR", "off")  # every prompt encoded here, none taken from the cache
     calls = []
     original = prior.encode_prompts  # the prior's text path calls it
     monkeypatch.setattr(prior, "encode_prompts", lambda *args, **kwargs: calls.append(args[2]) or original(*args, **kwargs))
