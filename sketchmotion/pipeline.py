@@ -106,12 +106,10 @@ def deferred_guidance(config: RunConfig, sketch, device: torch.device, log: Call
     the real guidance (:func:`build_guidance`) if it is ever called. ``config.prior_family`` is
     already resolved (:func:`resolve_prior_family`)."""
     from .guidance.deferred import DeferredGuidance
-    from .pretrained.families import FAMILY_LAYOUTS
-    from .pretrained.source import resolve_model_source
+    from .pretrained.text_to_video import resolve_text_to_video
 
-    family = config.prior_family or "modelscope"
-    source = resolve_model_source(config.model, config.revision, True if config.offline else None, layout=FAMILY_LAYOUTS[family],
-                                  prefer_fp16=resolve_dtype(config.dtype, device) == torch.float16)
+    source, family, _, _ = resolve_text_to_video(config.model, device, config.dtype, config.revision,
+                                                 True if config.offline else None, config.prior_family)
     return DeferredGuidance(lambda: build_guidance(config, sketch, device, log),
                             {"model": source.model_id, "revision": source.revision, "family": family})
 
@@ -122,11 +120,11 @@ def _load_prior(config: RunConfig, device: torch.device, prompts: Sequence[str])
     prompt cache (:mod:`~sketchmotion.guidance.prompt_cache`) holds them, else None; the text
     encoder is read only when one of them is missing. ``keep(prompt, embeddings)`` stores a newly
     encoded prompt's embeddings."""
-    from .guidance.prompt_cache import load_embeddings, prompt_key, resolve_prior, save_embeddings
-    from .pretrained import load_text_to_video
+    from .guidance.prompt_cache import load_embeddings, prompt_key, save_embeddings
+    from .pretrained.text_to_video import load_text_to_video, resolve_text_to_video
 
-    source, family, torch_device, dtype = resolve_prior(config.model, device, config.dtype, config.revision,
-                                                        True if config.offline else None, config.prior_family)
+    source, family, torch_device, dtype = resolve_text_to_video(config.model, device, config.dtype, config.revision,
+                                                                True if config.offline else None, config.prior_family)
     keys = {}
     if not config.guidance.keep_text_encoder:
         keys = {prompt: prompt_key(source, family, [config.negative_prompt, prompt], torch_device, dtype) for prompt in prompts}

@@ -77,18 +77,51 @@ def _entry_path(kind: str, key: Any) -> Path | None:
     return folder / "counts" / f"{kind}-{digest[:40]}.json"
 
 
-def _read(path: Path) -> Any:
+def read_entry(path: Path, max_bytes: int) -> bytes | None:
+    """The bytes of a cache file, or None unless it is a regular file (not a link) of at most
+    ``max_bytes``; never more than that is read."""
     try:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
     except OSError:
         return None
     try:
         info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode) or info.st_size > MAX_ENTRY_BYTES:
+        if not stat.S_ISREG(info.st_mode) or info.st_size > max_bytes:
             return None
-        data = os.read(fd, MAX_ENTRY_BYTES + 1)
+        chunks, left = [], max_bytes + 1
+        while left > 0:
+            chunk = os.read(fd, min(left, 1 << 20))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            left -= len(chunk)
+    except OSError:
+        return None
     finally:
         os.close(fd)
+    data = b"".join(chunks)
+    return data if len(data) <= max_bytes else None
+
+
+def write_entry(path: Path, data: bytes) -> None:
+    """Write a cache file atomically (a temporary file, then a rename); a folder that cannot be
+    written keeps nothing."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    except OSError:  # a read-only or full disk: no cache, same numbers
+        try:
+            tmp.unlink(missing_ok=True)
+        except OSError:
+            pass
+
+
+def _read(path: Path) -> Any:
+    data = read_entry(path, MAX_ENTRY_BYTES)
+    if data is None:
+        return None
     try:
         return json.loads(data.decode("utf-8"))
     except (UnicodeDecodeError, ValueError):
@@ -96,16 +129,7 @@ def _read(path: Path) -> Any:
 
 
 def _write(path: Path, value: Any) -> None:
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(value), encoding="utf-8")
-        os.replace(tmp, path)
-    except OSError:  # a read-only or full disk: no cache, same numbers
-        try:
-            tmp.unlink(missing_ok=True)  # type: ignore[possibly-undefined]
-        except (OSError, UnboundLocalError):
-            pass
+    write_entry(path, json.dumps(value).encode("utf-8"))
 
 
 def remember(kind: str, key: Any, compute: Callable[[], Any], encode: Callable[[Any], Any],

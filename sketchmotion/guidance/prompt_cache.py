@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import stat
 from importlib import metadata
 from pathlib import Path
@@ -30,7 +29,7 @@ from typing import Any
 
 import torch
 
-from ..cost.disk_cache import cache_dir
+from ..cost.disk_cache import cache_dir, read_entry, write_entry
 
 MAX_ENTRY_BYTES = 64 * 1024 * 1024
 """Largest cache file read (ModelScope's two prompts: 0.3 MB; Wan's, float32: 16 MB)."""
@@ -39,24 +38,6 @@ MAX_FINGERPRINT_FILES = 256
 """A text encoder or tokenizer folder of more files than this is not cached (a real one has < 10)."""
 
 _TEXT_PARTS = ("text_encoder", "tokenizer")
-
-
-def resolve_prior(model: Any, device: Any, dtype: Any, revision: str | None, local_files_only: bool | None,
-                  family: str | None) -> tuple[Any, str, torch.device, torch.dtype]:
-    """``(source, family, device, dtype)`` of a text-to-video model before anything is read: its
-    resolved :class:`~sketchmotion.pretrained.source.ModelSource` (as
-    :func:`~sketchmotion.pretrained.load_text_to_video` resolves it), its family, the device and dtype."""
-    from ..device import resolve_device, resolve_dtype
-    from ..pretrained.families import FAMILY_LAYOUTS
-    from ..pretrained.source import resolve_model_source
-    from ..pretrained.text_to_video import choose_family
-
-    torch_device = resolve_device(device)
-    torch_dtype = resolve_dtype(dtype, torch_device)
-    family = choose_family(model, family)
-    source = resolve_model_source(model, revision, local_files_only, layout=FAMILY_LAYOUTS[family],
-                                  prefer_fp16=torch_dtype == torch.float16)
-    return source, family, torch_device, torch_dtype
 
 
 def _versions() -> list[str]:
@@ -106,27 +87,8 @@ def prompt_key(source: Any, family: str, prompts: list[str], device: torch.devic
 
 def load_embeddings(path: Path | None, count: int, dtype: torch.dtype) -> torch.Tensor | None:
     """The cached embeddings ``(count, L, D)`` of ``dtype`` at ``path``, or None (no usable entry)."""
-    if path is None:
-        return None
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
-    except OSError:
-        return None
-    try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode) or info.st_size > MAX_ENTRY_BYTES:
-            return None
-        chunks, left = [], info.st_size + 1
-        while left > 0:
-            chunk = os.read(fd, min(left, 1 << 20))
-            if not chunk:
-                break
-            chunks.append(chunk)
-            left -= len(chunk)
-        data = b"".join(chunks)
-    finally:
-        os.close(fd)
-    if len(data) > MAX_ENTRY_BYTES:
+    data = read_entry(path, MAX_ENTRY_BYTES) if path is not None else None
+    if data is None:
         return None
     try:
         from safetensors.torch import load
@@ -145,15 +107,6 @@ def save_embeddings(path: Path | None, embeddings: torch.Tensor) -> None:
     """Keep ``embeddings (N, L, D)`` at ``path`` (atomically; a failed write keeps nothing)."""
     if path is None:
         return
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        from safetensors.torch import save
+    from safetensors.torch import save
 
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp.write_bytes(save({"embeddings": embeddings.detach().to("cpu").contiguous()}))
-        os.replace(tmp, path)
-    except OSError:  # a read-only or full disk: no cache, same numbers
-        try:
-            tmp.unlink(missing_ok=True)
-        except OSError:
-            pass
+    write_entry(path, save({"embeddings": embeddings.detach().to("cpu").contiguous()}))

@@ -299,9 +299,10 @@ class SDSGuidance:
         tokenizer are not loaded (unless ``config.keep_text_encoder``) and the kept embeddings,
         bit for bit those the encoder made, are used.
         """
-        from .prompt_cache import load_embeddings, prompt_key, resolve_prior, save_embeddings
+        from ..pretrained.text_to_video import resolve_text_to_video
+        from .prompt_cache import load_embeddings, prompt_key, save_embeddings
 
-        source, family, torch_device, torch_dtype = resolve_prior(model, device, dtype, revision, local_files_only, family)
+        source, family, torch_device, torch_dtype = resolve_text_to_video(model, device, dtype, revision, local_files_only, family)
         keep = config is not None and config.keep_text_encoder
         key = None if keep else prompt_key(source, family, [negative_prompt, prompt], torch_device, torch_dtype)
         cached = load_embeddings(key, 2, torch_dtype)

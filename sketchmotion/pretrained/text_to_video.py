@@ -109,6 +109,21 @@ def _cached_hub_family(model_id: str) -> str | None:
         return None
 
 
+def resolve_text_to_video(
+    model: str | os.PathLike, device: str | torch.device = "auto", dtype: str | torch.dtype | None = None,
+    revision: str | None = None, local_files_only: bool | None = None, family: str | None = None,
+) -> tuple[ModelSource, str, torch.device, torch.dtype]:
+    """``(source, family, device, dtype)`` of a text-to-video model before any weight is read: the
+    complete local folder (:func:`~.source.resolve_model_source` with the family's layout, fp16
+    weights preferred for a float16 dtype), the family (:func:`choose_family`), the device and dtype."""
+    torch_device = resolve_device(device)
+    torch_dtype = resolve_dtype(dtype, torch_device)
+    family = choose_family(model, family)
+    source = resolve_model_source(model, revision, local_files_only, layout=FAMILY_LAYOUTS[family],
+                                  prefer_fp16=torch_dtype == torch.float16)
+    return source, family, torch_device, torch_dtype
+
+
 def load_text_to_video(
     model: str | os.PathLike | ModelSource = DEFAULT_TEXT_TO_VIDEO,
     device: str | torch.device = "auto",
@@ -130,16 +145,13 @@ def load_text_to_video(
     embeddings are already known (:mod:`sketchmotion.guidance.prompt_cache`). No pipeline class
     is used (ModelScope's ``TextToVideoSDPipeline`` is deprecated).
     """
-    torch_device = resolve_device(device)
-    torch_dtype = resolve_dtype(dtype, torch_device)
     if isinstance(model, ModelSource):
+        torch_device = resolve_device(device)
+        torch_dtype = resolve_dtype(dtype, torch_device)
         source = model
         family = next((name for name, layout in FAMILY_LAYOUTS.items() if layout is source.layout), "modelscope")
     else:
-        family = choose_family(model, family)
-        source = resolve_model_source(
-            model, revision, local_files_only, layout=FAMILY_LAYOUTS[family], prefer_fp16=torch_dtype == torch.float16
-        )
+        source, family, torch_device, torch_dtype = resolve_text_to_video(model, device, dtype, revision, local_files_only, family)
     diffusers = require("diffusers")
     transformers = require("transformers") if text else None
     denoiser_part = DENOISER_PART[family]
