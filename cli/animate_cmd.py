@@ -26,7 +26,7 @@ def _terms_text(terms: dict[str, float]) -> str:
 
 
 _SETTINGS_OF_OPTION = {
-    "steps": ("optim.steps",), "frames": ("optim.num_frames",), "size": ("optim.render_size",),
+    "steps": ("optim.steps",), "frames": ("optim.num_frames",), "size": ("optim.render_size",), "min_width": ("optim.min_width",),
     "seed": ("optim.seed",), "motion": ("motion_kind",), "local_space": ("motion.local_space",), "schedule": ("optim.regularizer_schedule",),
     "passes": ("optim.passes",), "lambda_length": ("losses.lambda_length",), "lambda_area": ("losses.lambda_area",),
     "lambda_arap": ("losses.lambda_arap",), "guidance_scale": ("optim.guidance_scale_local", "guidance.guidance_scale"),
@@ -96,6 +96,7 @@ def animate(
     steps: Annotated[Optional[int], typer.Option(metavar="N", help="Optimisation steps (preset: 1000; fast: 200); 0: the still drawing.", min=0, rich_help_panel=RUN)] = None,
     frames: Annotated[Optional[int], typer.Option(metavar="N", help="Number of frames (default 24; with --target, the target's).", min=2, max=128, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
     size: Annotated[int, typer.Option(metavar="PX", help="Frame size the guidance sees.", min=8, max=2048, rich_help_panel=INPUT_OUTPUT)] = 256,
+    min_width: Annotated[Optional[float], typer.Option(metavar="PX", help="Thinnest stroke the guidance sees, in its px (default 1; 0: own).", min=0, max=64, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
     fps: Annotated[Optional[float], typer.Option(metavar="FPS", help="Output frame rate: keyframes resampled in time (default: as run).", min=0.1, show_default=False, rich_help_panel=INPUT_OUTPUT)] = None,
     interpolate: Annotated[Interpolation, typer.Option(metavar="MODE", help=INTERPOLATE_HELP, rich_help_panel=INPUT_OUTPUT)] = Interpolation.cubic,
     loop: Annotated[bool, typer.Option("--loop", metavar="", help="Periodic motion: frame F would be frame 0 again (kept by --resume).", rich_help_panel=METHOD)] = False,
@@ -209,7 +210,7 @@ def animate(
             "objects": objects, "object_prompts": prompts_by_object or None, "method": method,
             "generation.strength": strength, "generation.steps": sample_steps, "generation.sampler": sampler,
             "generation.anchor_first": anchor_first,
-            "optim.steps": steps, "optim.num_frames": frames, "optim.render_size": size, "optim.seed": seed,
+            "optim.steps": steps, "optim.num_frames": frames, "optim.render_size": size, "optim.min_width": min_width, "optim.seed": seed,
             "optim.checkpoint_every": checkpoint_every, "optim.regularizer_schedule": schedule.value, "optim.fitter": fitter,
             "optim.global_init": global_init,
             "optim.passes": passes.value if passes is not None else None,

@@ -59,10 +59,11 @@ def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callabl
     """
     if config.target:
         from .guidance.target import TargetVideoGuidance
-        from .render import coverage_to_rgb, rasterize
+        from .render import coverage_to_rgb, rasterize, visible_widths
 
         def render(points, sk, size):
-            return coverage_to_rgb(rasterize(points, sk.segments, sk.segment_widths, size, canvas_size=sk.canvas_size))
+            widths = visible_widths(sk.segment_widths, size, sk.canvas_size, config.optim.min_width)
+            return coverage_to_rgb(rasterize(points, sk.segments, widths, size, canvas_size=sk.canvas_size))
 
         return TargetVideoGuidance.from_file(
             config.target, sketch, num_frames=config.optim.num_frames, size=config.optim.render_size, device=device,
@@ -231,12 +232,14 @@ def _object_views(config: RunConfig, sketch, device: torch.device, log, componen
     return views
 
 
-def still_clip(sketch, num_frames: int, size: int) -> torch.Tensor:
-    """The sketch's rest pose in every frame: ``(F, 3, size, size)`` float32 in [0, 1] over white."""
-    from .render import coverage_to_rgb, rasterize
+def still_clip(sketch, num_frames: int, size: int, min_width: float = 1.0) -> torch.Tensor:
+    """The sketch's rest pose in every frame: ``(F, 3, size, size)`` float32 in [0, 1] over white,
+    strokes at least ``min_width`` px wide (:func:`~sketchmotion.render.visible_widths`)."""
+    from .render import coverage_to_rgb, rasterize, visible_widths
 
     points = sketch.points[None].expand(num_frames, -1, -1)
-    return coverage_to_rgb(rasterize(points, sketch.segments, sketch.segment_widths, size, canvas_size=sketch.canvas_size))
+    widths = visible_widths(sketch.segment_widths, size, sketch.canvas_size, min_width)
+    return coverage_to_rgb(rasterize(points, sketch.segments, widths, size, canvas_size=sketch.canvas_size))
 
 
 def generated_clip(config: RunConfig, sketch, device: torch.device, log: Callable[[str], None], components=None,
@@ -265,7 +268,7 @@ def generated_clip(config: RunConfig, sketch, device: torch.device, log: Callabl
     keep_embeddings(config.prompt, generator_model.text_embeddings)
     height, width = generator_model.frame_shape or (config.optim.render_size,) * 2
     started = time.perf_counter()
-    clip = generator_model.sample(still_clip(sketch, config.optim.num_frames, min(height, width)).to(device),
+    clip = generator_model.sample(still_clip(sketch, config.optim.num_frames, min(height, width), config.optim.min_width).to(device),
                                   torch.Generator().manual_seed(config.optim.seed))
     log(f"generated a {clip.shape[0]}-frame clip at {width}x{height} px in {generator_model.unet_calls} guided "
         f"denoiser calls ({time.perf_counter() - started:.1f} s); fitting the strokes to it")

@@ -431,6 +431,19 @@ FINETUNE_DEFAULTS = {"steps": 2000, "lr": 1e-3, "warmup": 50, "train_clips": 100
 """``finetune-toy-prior``'s settings where the user gave none (``train-toy-prior --init`` with these)."""
 
 
+def _merge_toy_priors(args: argparse.Namespace) -> Path:
+    from .toy_prior.merge import merge_toy_priors
+    from .toy_prior.train import portable_path
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    sources = args.sources or [str(folder) for folder in _default_toy_sources()]
+    command = "python -m sketchmotion.testing merge-toy-priors OUT --from {} --with {} --weight {:g}".format(
+        *(portable_path(str(_toy_folder(name))) for name in (args.source, args.other)), args.weight)
+    return merge_toy_priors(_toy_folder(args.source), _toy_folder(args.other), args.directory, weight=args.weight,
+                            sources=sources, eval_clips=args.eval_clips, seed=args.seed, command=command)
+
+
 def _train_toy_judge(args: argparse.Namespace) -> Path | None:
     from .toy_judges.train import clip_config, train_judge, xclip_config
 
@@ -498,7 +511,8 @@ def _training_options(command: argparse.ArgumentParser, *, steps: int, lr: float
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m sketchmotion.testing {tiny-model,tiny-clip,tiny-xclip} DIR [--seed N]``, or
     ``python -m sketchmotion.testing train-toy-prior DIR [--minutes N] [--steps N] [--seed S]``, then
-    ``refine-toy-decoder`` / ``finetune-toy-prior DIR [--from FOLDER]``, and the toy judges'
+    ``refine-toy-decoder`` / ``finetune-toy-prior DIR [--from FOLDER]`` / ``merge-toy-priors DIR --from A
+    --with B [--weight W]``, and the toy judges'
     ``train-toy-clip`` / ``train-toy-xclip DIR [--steps N] [--minutes N] [--resume]`` (each ``--help``)."""
     parser = argparse.ArgumentParser(prog="python -m sketchmotion.testing", description=__doc__.split("\n\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -525,6 +539,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                             "local motions over-sampled, its tokenizer grown by new words (VAE unchanged), into DIR: "
                             "train-toy-prior --init with fine-tuning settings.", seed=7, derived=True)
     _training_options(finetune, steps=FINETUNE_DEFAULTS["steps"], lr=FINETUNE_DEFAULTS["lr"])
+    merge = _toy_command(commands, "merge-toy-priors", "average two toy priors' weights into DIR",
+                         "Write (1 - W) x FROM + W x WITH, the UNet's and text encoder's weights averaged (two priors of one "
+                         "lineage, same architecture, tokenizer, VAE and run settings), into DIR, with its held-out check.",
+                         seed=0, derived=True)
+    merge.add_argument("--with", dest="other", required=True, help="the second trained toy-layout folder ('toy': the shipped one)")
+    merge.add_argument("--weight", type=float, default=0.5, help="W, the share of --with in [0, 1] (default 0.5)")
+    merge.add_argument("--eval-clips", type=int, default=48, help="held-out clips of the merged prior's check (default 48)")
     for name, kind, seed in (("train-toy-clip", "CLIP", 11), ("train-toy-xclip", "X-CLIP", 12)):
         judge = _toy_command(commands, name, f"train the toy {kind} judge into DIR",
                              f"Train the toy {kind} (the one shipped in sketchmotion/pretrained/toy_{kind.lower().replace('-', '')}) "
@@ -548,6 +569,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             path = _refine_toy_decoder(args)
         elif args.command == "finetune-toy-prior":
             path = _finetune_toy_prior(args)
+        elif args.command == "merge-toy-priors":
+            path = _merge_toy_priors(args)
         else:
             extra = {"family": args.family} if args.command == "tiny-model" else {}
             path = _FACTORIES[args.command][0](args.directory, seed=args.seed, **extra)

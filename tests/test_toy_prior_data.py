@@ -333,3 +333,54 @@ def test_the_data_options_out_of_range_are_one_line_errors(tmp_path, capsys):
         error = capsys.readouterr().err
         assert error.startswith("error: ") and option in error and error.count("\n") == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_merge_toy_priors_averages_the_unet_and_text_encoder_and_keeps_the_rest(tmp_path, capsys):
+    """``merge-toy-priors``: (1 - W) A + W B tensor by tensor; VAE, tokenizer, scheduler and run settings
+    are A's; W = 0 is A and W = 1 is B exactly; folders that differ (another VAE) or a W outside [0, 1] are one-line errors."""
+    import shutil
+
+    from safetensors.torch import load_file, save_file
+
+    from sketchmotion.pretrained import load_text_to_video, model_defaults
+    from sketchmotion.testing import main, toy_model_path
+
+    shipped, other = toy_model_path(), tmp_path / "other"
+    shutil.copytree(shipped, other)
+    unet_file, text_file = Path("unet/diffusion_pytorch_model.safetensors"), Path("text_encoder/model.safetensors")
+    for name in (unet_file, text_file):
+        weights = load_file(other / name)
+        save_file({key: value + 0.01 * torch.randn_like(value) if value.is_floating_point() else value
+                   for key, value in weights.items()}, other / name, metadata={"format": "pt"})
+    examples = str(Path(__file__).resolve().parents[1] / "examples")
+    out = tmp_path / "merged"
+    assert main(["merge-toy-priors", str(out), "--from", "toy", "--with", str(other), "--weight", "0.25",
+                 "--eval-clips", "4", "--sources", examples]) == 0
+    for name in (unet_file, text_file):
+        a, b, merged = load_file(shipped / name), load_file(other / name), load_file(out / name)
+        for key in a:
+            assert torch.allclose(merged[key], 0.75 * a[key] + 0.25 * b[key], atol=1e-6), key
+        assert any(not torch.equal(merged[key], a[key]) for key in a)
+    for part in ("vae", "tokenizer", "scheduler"):
+        for file in (shipped / part).iterdir():
+            assert (out / part / file.name).read_bytes() == file.read_bytes(), file
+    record, before = model_defaults(out), model_defaults(shipped)
+    assert record["optim"] == before["optim"] and record["held_out"] == before["held_out"]
+    assert record["training"]["merge"]["weight"] == 0.25 and record["training"]["merge"]["a"] == before["training"]
+    assert 0 <= record["training"]["heldout_accuracy"] <= 1 and "merge-toy-priors" in record["training"]["command"]
+    assert load_text_to_video(out, device="cpu").unet is not None
+
+    from sketchmotion.toy_prior.merge import average_state_dicts
+
+    a, b = load_file(shipped / unet_file), load_file(other / unet_file)
+    assert all(torch.equal(value, a[key]) for key, value in average_state_dicts(a, b, 0.0).items())
+    assert all(torch.equal(value, b[key]) for key, value in average_state_dicts(a, b, 1.0).items())
+    capsys.readouterr()
+    vae_file = other / "vae" / "diffusion_pytorch_model.safetensors"
+    save_file({key: value + 1.0 for key, value in load_file(vae_file).items()}, vae_file, metadata={"format": "pt"})
+    for weight, message in (("0.5", "different VAEs"), ("1.5", "--weight must be in [0, 1]")):
+        assert main(["merge-toy-priors", str(tmp_path / "bad"), "--from", "toy", "--with", str(other), "--weight", weight,
+                     "--sources", examples]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "bad").exists()

@@ -35,6 +35,11 @@ class OptimConfig:
     """Frames of the animation (ModelScope was trained on 16-24)."""
     render_size: int = 256
     """Side in px of the frames given to the guidance."""
+    min_width: float = 1.0
+    """Thinnest stroke the guidance sees, in px of its frames (:func:`~sketchmotion.render.visible_widths`):
+    a thinner one is drawn this wide in every frame the prior is given, sampled from or compared
+    with (a 1-px outline of a filled icon is 0.25 px of a 64-px frame). 0: the sketch's own widths
+    (a run saved before this setting existed resumes with 0). Outputs keep the drawing's widths."""
     passes: Literal["two", "fused", "single"] = "fused"
     """``two``: a local pass (guidance ``guidance_scale_local``, local optimiser) and a global pass
     (``guidance_scale_global``, global optimiser) per step, as LiveSketch does; ``fused``: the two
@@ -110,6 +115,7 @@ class OptimConfig:
             (self.steps >= 0, "steps must be >= 0"),
             (self.num_frames >= 2, "frames must be >= 2"),
             (8 <= self.render_size <= 2048, "size must be between 8 and 2048"),
+            (0 <= self.min_width <= 64, "min-width must be between 0 and 64"),
             (self.passes in PASSES, f"passes must be one of {', '.join(PASSES)}"),
             (self.optimizer in OPTIMIZERS, f"optimizer must be one of {', '.join(OPTIMIZERS)}"),
             (self.regularizer_schedule in REGULARIZER_SCHEDULES, f"regularizer schedule must be one of {', '.join(REGULARIZER_SCHEDULES)}"),
@@ -209,6 +215,8 @@ class RunConfig:
                 unknown += [f"{key}.{name}" for name in value if name not in _field_names(_SECTIONS[key])]
         if unknown:
             raise ConfigError(f"unknown setting(s) {', '.join(unknown)} (made by another version of sketchmotion?)")
+        if isinstance(data.get("optim"), Mapping) and "min_width" not in data["optim"]:
+            data = {**data, "optim": {**data["optim"], "min_width": 0.0}}  # saved before the setting: drawn at its own widths
         data = check_config_data(data, _SECTIONS, cls)  # every value's type and range, before anything is built
         kwargs: dict[str, Any] = {}
         for key, value in data.items():

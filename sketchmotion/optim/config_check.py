@@ -32,6 +32,7 @@ RANGES: Mapping[str, tuple[float | None, float | None]] = {
     "optim.steps": _NON_NEGATIVE,
     "optim.num_frames": (MIN_FRAMES, MAX_FRAMES),
     "optim.render_size": (MIN_RENDER_SIZE, MAX_RENDER_SIZE),
+    "optim.min_width": (0.0, 64.0),
     "optim.seed": (0, MAX_SEED),
     "optim.checkpoint_every": (1, None),
     "optim.lr_local": _NON_NEGATIVE,

@@ -22,7 +22,7 @@ from ..conventions import REFERENCE_CANVAS
 from ..errors import CheckpointError, NonFiniteLossError
 from ..guidance.base import Guidance, guide_at_scales
 from ..motion import PathOptimizers, adam
-from ..render import coverage_to_rgb, rasterize
+from ..render import coverage_to_rgb, rasterize, visible_widths
 from ..runs.folder import CheckpointWriter, RunFolder, load_checkpoint
 from ..svg.sketch import Sketch
 from .config import OptimConfig
@@ -158,7 +158,7 @@ def optimise(
     device = next(model.parameters()).device
     dtype = next(model.parameters()).dtype
     segments = sketch.segments.to(device)
-    widths = sketch.segment_widths.to(device, dtype)
+    widths = visible_widths(sketch.segment_widths.to(device, dtype), config.render_size, sketch.canvas_size, config.min_width)
     unit = REFERENCE_CANVAS / sketch.canvas_size
     schedule_paper = config.regularizer_schedule == "paper" and bool(regularizers)
 

@@ -40,7 +40,7 @@ import torch.nn.functional as F
 
 from ..errors import ConfigError, InputError
 from ..geometry.bezier import cubic_points
-from ..render import coverage_to_rgb, gaussian_blur, rasterize
+from ..render import coverage_to_rgb, gaussian_blur, rasterize, visible_widths
 from ..svg.sketch import Sketch
 from .config import OptimConfig
 from .loop import OptimResult, Regularizer, StepInfo, _check_finite, _merge, optimise
@@ -511,7 +511,7 @@ def track(
     tracked_seconds = time.perf_counter() - started
     device = target.device
     segments = sketch.segments.to(device)
-    widths = sketch.segment_widths.to(device)
+    widths = visible_widths(sketch.segment_widths.to(device), config.render_size, sketch.canvas_size, config.min_width)
     owner = sketch.point_stroke.to(device)
     num_frames, num_strokes = tracked.shape[0], sketch.num_strokes
     counts = torch.bincount(owner, minlength=num_strokes).clamp_min(1).to(tracked)[:, None]

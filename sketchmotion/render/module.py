@@ -21,6 +21,21 @@ def coverage_to_rgb(coverage: torch.Tensor) -> torch.Tensor:
     return (1.0 - coverage)[:, None].expand(-1, 3, -1, -1).contiguous()
 
 
+def visible_widths(widths: torch.Tensor, size: int, canvas_size: int, min_width: float = 1.0) -> torch.Tensor:
+    """Stroke widths as the guidance draws them: each at least ``min_width`` px of a ``size``-px frame.
+
+    ``widths: (S,)`` canvas px (of a ``canvas_size`` canvas) -> ``(S,)`` canvas px, those below
+    ``min_width · canvas_size / size`` raised to it, the others unchanged; ``min_width`` 0 returns
+    ``widths`` itself. A stroke thinner than a pixel of the frames is drawn as a faint smear that a
+    prior barely sees: the 1-px outline of a filled icon is a quarter of a pixel on the toy's 64-px
+    frames. Drawn a pixel wide it is a hairline, as PostScript and PDF draw a line thinner than the
+    device's pixel. Differentiable in ``widths`` (no gradient where raised).
+    """
+    if min_width <= 0:
+        return widths
+    return widths.clamp_min(float(min_width) * float(canvas_size) / float(size))
+
+
 class Rasterizer(nn.Module):
     """Renders frames of one sketch: ``Rasterizer(sketch, size, edge)(points) -> (F, 3, H, W)``.
 
