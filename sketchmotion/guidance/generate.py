@@ -49,6 +49,10 @@ class GenerationConfig:
     """One of :data:`SAMPLERS`."""
     anchor_first: bool = True
     """Keep the first frame at the still sketch (module docstring); False: every frame is sampled."""
+    min_width: float = 1.0
+    """Thinnest stroke of the still sketch the clip is sampled from, in px of the model's frames
+    (:func:`~sketchmotion.render.visible_widths`: a thinner one is drawn as a hairline; 0: the
+    sketch's own widths, as a run saved before this setting resumes)."""
 
     def __post_init__(self) -> None:
         self.validate()
@@ -60,6 +64,7 @@ class GenerationConfig:
             (self.steps >= 1, "sample steps must be >= 1"),
             (self.guidance_scale >= 0, "the sampler's guidance scale must be >= 0"),
             (self.sampler in SAMPLERS, f"sampler must be one of {', '.join(SAMPLERS)}"),
+            (0 <= self.min_width <= 64, "min-width must be between 0 and 64"),
         ]
         for ok, message in checks:
             if not ok:

@@ -37,9 +37,10 @@ class OptimConfig:
     """Side in px of the frames given to the guidance."""
     min_width: float = 1.0
     """Thinnest stroke the guidance sees, in px of its frames (:func:`~sketchmotion.render.visible_widths`):
-    a thinner one is drawn this wide in every frame the prior is given, sampled from or compared
-    with (a 1-px outline of a filled icon is 0.25 px of a 64-px frame). 0: the sketch's own widths
-    (a run saved before this setting existed resumes with 0). Outputs keep the drawing's widths."""
+    a thinner one is drawn this wide in every frame the prior is given (a 1-px outline of a filled
+    icon is 0.25 px of a 64-px frame). 0: the sketch's own widths, the default of a target fit
+    (:func:`apply_target_defaults`; the video method's still sketch has ``generation.min_width``),
+    and what a run saved before this setting existed resumes with. Outputs keep the drawing's widths."""
     passes: Literal["two", "fused", "single"] = "fused"
     """``two``: a local pass (guidance ``guidance_scale_local``, local optimiser) and a global pass
     (``guidance_scale_global``, global optimiser) per step, as LiveSketch does; ``fused``: the two
@@ -215,8 +216,9 @@ class RunConfig:
                 unknown += [f"{key}.{name}" for name in value if name not in _field_names(_SECTIONS[key])]
         if unknown:
             raise ConfigError(f"unknown setting(s) {', '.join(unknown)} (made by another version of sketchmotion?)")
-        if isinstance(data.get("optim"), Mapping) and "min_width" not in data["optim"]:
-            data = {**data, "optim": {**data["optim"], "min_width": 0.0}}  # saved before the setting: drawn at its own widths
+        for section in ("optim", "generation"):  # saved before the setting: drawn at the sketch's own widths
+            if isinstance(data.get(section), Mapping) and "min_width" not in data[section]:
+                data = {**data, section: {**data[section], "min_width": 0.0}}
         data = check_config_data(data, _SECTIONS, cls)  # every value's type and range, before anything is built
         kwargs: dict[str, Any] = {}
         for key, value in data.items():
@@ -378,13 +380,18 @@ def apply_target_defaults(config: RunConfig) -> RunConfig:
     path gets the local path's order of rate, the warm-up is short and one pass per step suffices
     (the two passes only differ by their guidance scale, which a target does not have), and the
     global path starts at the target's whole-drawing motion found by search (``global_init``).
-    Measured with ``bench/recovery.py`` and ``bench/video_fit.py``.
+    The fit draws the sketch at its own widths (``min_width`` 0): a clip's ink is matched by the
+    drawing's, and strokes drawn wider than the clip's pull the fit toward shrinking the drawing
+    (the toy's filled house, "moving left", ``--method video``: 4 of 4 runs read as moving left at
+    the own widths, 3 of 4 as shrinking at a hairline; the still sketch it samples from is still
+    drawn at ``generation.min_width``). Measured with ``bench/recovery.py`` and ``bench/video_fit.py``.
     """
     optim = config.optim
     optim.passes = "single"
     optim.lr_global = 0.01
     optim.lr_delay_steps = 10
     optim.global_init = "register"
+    optim.min_width = 0.0
     if config.motion_kind == "livesketch":
         optim.optimizer = "tensorwise-adam"
         optim.lr_local = 0.01
