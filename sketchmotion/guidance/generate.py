@@ -49,10 +49,12 @@ class GenerationConfig:
     """One of :data:`SAMPLERS`."""
     anchor_first: bool = True
     """Keep the first frame at the still sketch (module docstring); False: every frame is sampled."""
-    min_width: float = 1.0
+    min_width: float = 0.0
     """Thinnest stroke of the still sketch the clip is sampled from, in px of the model's frames
-    (:func:`~sketchmotion.render.visible_widths`: a thinner one is drawn as a hairline; 0: the
-    sketch's own widths, as a run saved before this setting resumes)."""
+    (:func:`~sketchmotion.render.visible_widths`: a thinner one is drawn as that wide a hairline).
+    0, the default: the sketch's own widths. A hairline did not help the video method on the toy's
+    filled house (3 seeds x 12 prompts judged correct: 42 % at the own widths, 31 % with a hairline
+    here, 28 % with one here and in the fit; ``docs/toy-prior.md``)."""
 
     def __post_init__(self) -> None:
         self.validate()

@@ -39,8 +39,9 @@ class OptimConfig:
     """Thinnest stroke the guidance sees, in px of its frames (:func:`~sketchmotion.render.visible_widths`):
     a thinner one is drawn this wide in every frame the prior is given (a 1-px outline of a filled
     icon is 0.25 px of a 64-px frame). 0: the sketch's own widths, the default of a target fit
-    (:func:`apply_target_defaults`; the video method's still sketch has ``generation.min_width``),
-    and what a run saved before this setting existed resumes with. Outputs keep the drawing's widths."""
+    (:func:`apply_target_defaults`, ``--target`` and ``--method video``, whose still sketch has
+    ``generation.min_width``), and what a run saved before this setting existed resumes with.
+    Outputs keep the drawing's widths."""
     passes: Literal["two", "fused", "single"] = "fused"
     """``two``: a local pass (guidance ``guidance_scale_local``, local optimiser) and a global pass
     (``guidance_scale_global``, global optimiser) per step, as LiveSketch does; ``fused``: the two
@@ -216,9 +217,8 @@ class RunConfig:
                 unknown += [f"{key}.{name}" for name in value if name not in _field_names(_SECTIONS[key])]
         if unknown:
             raise ConfigError(f"unknown setting(s) {', '.join(unknown)} (made by another version of sketchmotion?)")
-        for section in ("optim", "generation"):  # saved before the setting: drawn at the sketch's own widths
-            if isinstance(data.get(section), Mapping) and "min_width" not in data[section]:
-                data = {**data, section: {**data[section], "min_width": 0.0}}
+        if isinstance(data.get("optim"), Mapping) and "min_width" not in data["optim"]:
+            data = {**data, "optim": {**data["optim"], "min_width": 0.0}}  # saved before the setting: drawn at its own widths
         data = check_config_data(data, _SECTIONS, cls)  # every value's type and range, before anything is built
         kwargs: dict[str, Any] = {}
         for key, value in data.items():
@@ -380,11 +380,11 @@ def apply_target_defaults(config: RunConfig) -> RunConfig:
     path gets the local path's order of rate, the warm-up is short and one pass per step suffices
     (the two passes only differ by their guidance scale, which a target does not have), and the
     global path starts at the target's whole-drawing motion found by search (``global_init``).
-    The fit draws the sketch at its own widths (``min_width`` 0): a clip's ink is matched by the
-    drawing's, and strokes drawn wider than the clip's pull the fit toward shrinking the drawing
-    (the toy's filled house, "moving left", ``--method video``: 4 of 4 runs read as moving left at
-    the own widths, 3 of 4 as shrinking at a hairline; the still sketch it samples from is still
-    drawn at ``generation.min_width``). Measured with ``bench/recovery.py`` and ``bench/video_fit.py``.
+    The fit draws the sketch at its own widths (``min_width`` 0), the clip's ink matched by the
+    drawing's: a hairline did not help the video method on the toy's filled house (42 % of 36 runs
+    judged correct at the own widths, 28 % with hairlines in the fit and the sampled still sketch;
+    :attr:`~sketchmotion.guidance.generate.GenerationConfig.min_width`). Measured with
+    ``bench/recovery.py`` and ``bench/video_fit.py``.
     """
     optim = config.optim
     optim.passes = "single"
