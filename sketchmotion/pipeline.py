@@ -268,7 +268,7 @@ def generated_clip(config: RunConfig, sketch, device: torch.device, log: Callabl
     keep_embeddings(config.prompt, generator_model.text_embeddings)
     height, width = generator_model.frame_shape or (config.optim.render_size,) * 2
     started = time.perf_counter()
-    clip = generator_model.sample(still_clip(sketch, config.optim.num_frames, min(height, width), config.generation.min_width).to(device),
+    clip = generator_model.sample(still_clip(sketch, config.optim.num_frames, min(height, width), config.optim.min_width).to(device),
                                   torch.Generator().manual_seed(config.optim.seed))
     log(f"generated a {clip.shape[0]}-frame clip at {width}x{height} px in {generator_model.unet_calls} guided "
         f"denoiser calls ({time.perf_counter() - started:.1f} s); fitting the strokes to it")

@@ -94,12 +94,7 @@ def test_the_cli_records_min_width_and_refuses_one_out_of_range(tmp_path):
     assert not (tmp_path / "bad").exists()
 
 
-def test_a_target_fit_compares_the_drawing_at_its_own_widths_unless_told():
-    """The video method samples from the still sketch at its own widths (generation.min_width 0) and fits
-    the clip at them (a target default), as does --target; an explicit optim.min_width wins."""
-    video = RunConfig().with_overrides(method="video", prompt="moving left")
-    assert video.optim.min_width == 0.0 and video.generation.min_width == 0.0
-    assert RunConfig().with_overrides({"method": "video", "generation.min_width": 1.0}).generation.min_width == 1.0
-    assert RunConfig().with_overrides(target="clip.gif").optim.min_width == 0.0
-    assert RunConfig().with_overrides({"method": "video", "optim.min_width": 1.0}).optim.min_width == 1.0
-    assert RunConfig().with_overrides(prompt="moving left").optim.min_width == 1.0
+def test_every_run_kind_keeps_the_one_setting():
+    """SDS, --method video (its sampled still sketch and its fit) and --target draw the same hairline."""
+    for overrides in ({"prompt": "moving left"}, {"method": "video", "prompt": "moving left"}, {"target": "clip.gif"}):
+        assert RunConfig().with_overrides(overrides).optim.min_width == 1.0, overrides

@@ -49,12 +49,6 @@ class GenerationConfig:
     """One of :data:`SAMPLERS`."""
     anchor_first: bool = True
     """Keep the first frame at the still sketch (module docstring); False: every frame is sampled."""
-    min_width: float = 0.0
-    """Thinnest stroke of the still sketch the clip is sampled from, in px of the model's frames
-    (:func:`~sketchmotion.render.visible_widths`: a thinner one is drawn as that wide a hairline).
-    0, the default: the sketch's own widths. A hairline did not help the video method on the toy's
-    filled house (3 seeds x 12 prompts judged correct: 42 % at the own widths, 31 % with a hairline
-    here, 28 % with one here and in the fit; ``docs/toy-prior.md``)."""
 
     def __post_init__(self) -> None:
         self.validate()
@@ -66,7 +60,6 @@ class GenerationConfig:
             (self.steps >= 1, "sample steps must be >= 1"),
             (self.guidance_scale >= 0, "the sampler's guidance scale must be >= 0"),
             (self.sampler in SAMPLERS, f"sampler must be one of {', '.join(SAMPLERS)}"),
-            (0 <= self.min_width <= 64, "min-width must be between 0 and 64"),
         ]
         for ok, message in checks:
             if not ok:

@@ -37,11 +37,9 @@ class OptimConfig:
     """Side in px of the frames given to the guidance."""
     min_width: float = 1.0
     """Thinnest stroke the guidance sees, in px of its frames (:func:`~sketchmotion.render.visible_widths`):
-    a thinner one is drawn this wide in every frame the prior is given (a 1-px outline of a filled
-    icon is 0.25 px of a 64-px frame). 0: the sketch's own widths, the default of a target fit
-    (:func:`apply_target_defaults`, ``--target`` and ``--method video``, whose still sketch has
-    ``generation.min_width``), and what a run saved before this setting existed resumes with.
-    Outputs keep the drawing's widths."""
+    a thinner one is drawn this wide in every frame the prior is given, sampled from or compared
+    with (a 1-px outline of a filled icon is 0.25 px of a 64-px frame). 0: the sketch's own widths
+    (a run saved before this setting existed resumes with 0). Outputs keep the drawing's widths."""
     passes: Literal["two", "fused", "single"] = "fused"
     """``two``: a local pass (guidance ``guidance_scale_local``, local optimiser) and a global pass
     (``guidance_scale_global``, global optimiser) per step, as LiveSketch does; ``fused``: the two
@@ -380,18 +378,13 @@ def apply_target_defaults(config: RunConfig) -> RunConfig:
     path gets the local path's order of rate, the warm-up is short and one pass per step suffices
     (the two passes only differ by their guidance scale, which a target does not have), and the
     global path starts at the target's whole-drawing motion found by search (``global_init``).
-    The fit draws the sketch at its own widths (``min_width`` 0), the clip's ink matched by the
-    drawing's: a hairline did not help the video method on the toy's filled house (42 % of 36 runs
-    judged correct at the own widths, 28 % with hairlines in the fit and the sampled still sketch;
-    :attr:`~sketchmotion.guidance.generate.GenerationConfig.min_width`). Measured with
-    ``bench/recovery.py`` and ``bench/video_fit.py``.
+    Measured with ``bench/recovery.py`` and ``bench/video_fit.py``.
     """
     optim = config.optim
     optim.passes = "single"
     optim.lr_global = 0.01
     optim.lr_delay_steps = 10
     optim.global_init = "register"
-    optim.min_width = 0.0
     if config.motion_kind == "livesketch":
         optim.optimizer = "tensorwise-adam"
         optim.lr_local = 0.01

@@ -67,7 +67,6 @@ RANGES: Mapping[str, tuple[float | None, float | None]] = {
     "guidance.crop_scale": (0, 1),
     "guidance.crop_ratio": (0, 100),
     "generation.strength": (0.01, 1.0),
-    "generation.min_width": (0.0, 64.0),
     "generation.steps": (1, MAX_SAMPLE_STEPS),
     "generation.guidance_scale": _NON_NEGATIVE,
 }
