@@ -98,3 +98,29 @@ def test_every_run_kind_keeps_the_one_setting():
     """SDS, --method video (its sampled still sketch and its fit) and --target draw the same hairline."""
     for overrides in ({"prompt": "moving left"}, {"method": "video", "prompt": "moving left"}, {"target": "clip.gif"}):
         assert RunConfig().with_overrides(overrides).optim.min_width == 1.0, overrides
+
+
+FILLED_HOUSE = ('<svg xmlns="http://www.w3.org/2000/svg" width="16" height="16" viewBox="0 0 16 16">'
+                '<path d="M2 14 V7 L8 2 L14 7 V14 H10 V10 H6 V14 Z" fill="black"/></svg>')
+"""A filled icon on a 16-unit grid: the reader draws its 1-canvas-px outline, a quarter of a pixel of the toy's frames."""
+
+
+@pytest.mark.skipif(not (Path(__file__).resolve().parents[1] / "sketchmotion" / "pretrained" / "toy_model" / "model_index.json").is_file(),
+                    reason="toy prior weights not built")
+def test_the_toy_prior_moves_a_filled_icon_only_when_it_can_see_it(tmp_path):
+    """The oracle of the setting: 40 toy SDS steps of "moving left" on a filled house. Drawn at its own
+    quarter-pixel outline the run barely shifts it (and turns it instead); drawn as a hairline it goes left."""
+    from sketchmotion import Animation
+    from sketchmotion.evaluation.global_motion import global_motion
+
+    svg = tmp_path / "house.svg"
+    svg.write_text(FILLED_HOUSE)
+    shift = {}
+    for min_width in ("0", "1"):
+        run = tmp_path / f"run{min_width}"
+        result = CliRunner().invoke(app, ["animate", str(svg), "moving left", "--model", "toy", "--steps", "40",
+                                          "--min-width", min_width, "--run-dir", str(run)])
+        assert result.exit_code == 0, result.output
+        points = Animation.load(run / "animation.npz").points
+        shift[min_width] = global_motion(points, points[0]).last()["dx"]
+    assert shift["1"] < -20 and shift["0"] > -10, shift  # canvas px of a 256-px canvas
