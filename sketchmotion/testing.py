@@ -438,10 +438,11 @@ def _merge_toy_priors(args: argparse.Namespace) -> Path:
     if args.threads:
         torch.set_num_threads(args.threads)
     sources = args.sources or [str(folder) for folder in _default_toy_sources()]
-    command = "python -m sketchmotion.testing merge-toy-priors OUT --from {} --with {} --weight {:g}".format(
-        *(portable_path(str(_toy_folder(name))) for name in (args.source, args.other)), args.weight)
-    return merge_toy_priors(_toy_folder(args.source), _toy_folder(args.other), args.directory, weight=args.weight,
-                            sources=sources, eval_clips=args.eval_clips, seed=args.seed, command=command)
+    a, b = _toy_folder(args.source), _toy_folder(args.other)
+    command = (f"python -m sketchmotion.testing merge-toy-priors OUT --from {portable_path(str(a))} "
+               f"--with {portable_path(str(b))} --weight {args.weight:g}")
+    return merge_toy_priors(a, b, args.directory, weight=args.weight, sources=sources, eval_clips=args.eval_clips,
+                            seed=args.seed, command=command)
 
 
 def _train_toy_judge(args: argparse.Namespace) -> Path | None:
