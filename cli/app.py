@@ -50,9 +50,47 @@ def _register() -> None:
 _register()
 
 
+def exit_now(code: object = 0) -> None:
+    """End the process with ``code`` as ``sys.exit`` would, without the interpreter's teardown.
+
+    Tearing down an interpreter that imported torch, diffusers and transformers (~3,800 modules)
+    takes 1.2-1.7 s on our 2-core machine and does nothing a finished command needs. So: join the
+    threads that are not daemons (what the interpreter does first), run the ``atexit`` handlers
+    (Ray's shutdown, logging's flush, temporary folders), flush stdout and stderr, then
+    ``os._exit``. Every file sketchmotion writes is complete (written to a temporary file,
+    then renamed) before its command returns. ``SKETCHMOTION_FULL_EXIT=1`` exits the usual way.
+    """
+    import os
+    import sys
+    import threading
+
+    if not isinstance(code, int):  # (a bool is an int, as for sys.exit)
+        if code is not None:  # sys.exit("message"): the message on stderr, status 1
+            print(code, file=sys.stderr)
+        code = 0 if code is None else 1
+    run_exit_handlers = getattr(__import__("atexit"), "_run_exitfuncs", None)
+    if os.environ.get("SKETCHMOTION_FULL_EXIT", "").strip() not in ("", "0") or run_exit_handlers is None:
+        sys.exit(code)
+    main_thread = threading.main_thread()
+    for thread in threading.enumerate():
+        if thread is not main_thread and not thread.daemon:
+            thread.join()
+    run_exit_handlers()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (| head) or stream
+            pass
+    os._exit(code & 0xFF)
+
+
 def main() -> None:
-    """Console-script entry point."""
-    app()
+    """Console-script entry point (ends the process through :func:`exit_now`)."""
+    try:
+        app()
+    except SystemExit as exc:
+        exit_now(exc.code)
+    exit_now(0)
 
 
 if __name__ == "__main__":

@@ -122,3 +122,44 @@ def test_a_run_of_no_steps_still_refuses_a_missing_or_incomplete_model(tmp_path)
                                           "--steps", "0", "--run-dir", str(run), "-o", str(tmp_path / "x.gif")])
         assert result.exit_code != 0 and words in result.output and "Traceback" not in result.output, result.output
         assert not run.exists() and not (tmp_path / "x.gif").exists()
+
+
+_EXIT_PROBE = """
+import atexit, sys, threading, time
+from pathlib import Path
+marks = Path(sys.argv[1])
+atexit.register(lambda: marks.joinpath("atexit").write_text("ran"))
+def late():  # a thread that is not a daemon: the interpreter would wait for it, so does exit_now
+    time.sleep(0.3)
+    marks.joinpath("thread").write_text("done")
+threading.Thread(target=late).start()
+sys.argv = ["sketchmotion", *sys.argv[2:]]
+from sketchmotion_cli.app import main
+main()
+raise SystemExit(99)  # not reached: main() ends the process
+"""
+
+
+@pytest.mark.parametrize(("args", "code", "stream", "words"), [
+    (["--version"], 0, "stdout", "sketchmotion "),
+    (["inspect", "no-such.svg"], 2, "stderr", "not found"),
+    (["no-such-command"], 2, "stderr", "No such command"),
+])
+def test_the_console_entry_point_exits_with_the_commands_status_after_its_handlers_and_threads(tmp_path, args, code, stream, words):
+    """`main()` ends the process without the interpreter's teardown (1.2-1.7 s once torch, diffusers
+    and transformers are imported) but as `sys.exit` would: the command's status, its output
+    flushed into a pipe, every atexit handler run and every thread that is not a daemon joined."""
+    done = subprocess.run([sys.executable, "-c", _EXIT_PROBE, str(tmp_path), *args], capture_output=True, text=True, timeout=120)
+    assert done.returncode == code, done.stderr
+    assert words in getattr(done, stream)
+    assert (tmp_path / "atexit").read_text() == "ran" and (tmp_path / "thread").read_text() == "done"
+
+
+def test_exit_now_takes_sys_exit_values_and_can_be_turned_off(tmp_path):
+    probe = "import sys; from sketchmotion_cli.app import exit_now; exit_now(eval(sys.argv[1]))"
+    for value, code, stderr in (("None", 0, ""), ("3", 3, ""), ("'a message'", 1, "a message"), ("True", 1, ""), ("False", 0, "")):
+        done = subprocess.run([sys.executable, "-c", probe, value], capture_output=True, text=True, timeout=60)
+        assert (done.returncode, done.stderr.strip()) == (code, stderr), (value, done.stderr)
+    full = subprocess.run([sys.executable, "-c", probe, "4"], capture_output=True, text=True, timeout=60,
+                          env={**os.environ, "SKETCHMOTION_FULL_EXIT": "1"})
+    assert full.returncode == 4
