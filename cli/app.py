@@ -8,6 +8,9 @@ import typer
 
 from sketchmotion import __version__
 
+FULL_EXIT_VARIABLE = "SKETCHMOTION_FULL_EXIT"
+"""Set to ``1`` for the interpreter's usual exit (:func:`exit_now` then calls ``sys.exit``)."""
+
 app = typer.Typer(
     name="sketchmotion",
     help="Bring a vector sketch to life from a text prompt.",
@@ -50,6 +53,16 @@ def _register() -> None:
 _register()
 
 
+def exit_status(code: object) -> tuple[int, str | None]:
+    """``(status, message for stderr)`` of ``sys.exit(code)``: None is 0, an int (a bool too) is
+    itself, anything else is printed and gives 1."""
+    if code is None:
+        return 0, None
+    if isinstance(code, int):
+        return code & 0xFF, None
+    return 1, str(code)
+
+
 def exit_now(code: object = 0) -> None:
     """End the process with ``code`` as ``sys.exit`` would, without the interpreter's teardown.
 
@@ -60,28 +73,28 @@ def exit_now(code: object = 0) -> None:
     ``os._exit``. Every file sketchmotion writes is complete (written to a temporary file,
     then renamed) before its command returns. ``SKETCHMOTION_FULL_EXIT=1`` exits the usual way.
     """
+    import atexit
     import os
     import sys
     import threading
 
-    if not isinstance(code, int):  # (a bool is an int, as for sys.exit)
-        if code is not None:  # sys.exit("message"): the message on stderr, status 1
-            print(code, file=sys.stderr)
-        code = 0 if code is None else 1
-    run_exit_handlers = getattr(__import__("atexit"), "_run_exitfuncs", None)
-    if os.environ.get("SKETCHMOTION_FULL_EXIT", "").strip() not in ("", "0") or run_exit_handlers is None:
+    run_exit_handlers = getattr(atexit, "_run_exitfuncs", None)  # CPython's; elsewhere exit the usual way
+    if os.environ.get(FULL_EXIT_VARIABLE, "").strip() not in ("", "0") or run_exit_handlers is None:
         sys.exit(code)
+    status, message = exit_status(code)
     main_thread = threading.main_thread()
     for thread in threading.enumerate():
         if thread is not main_thread and not thread.daemon:
             thread.join()
     run_exit_handlers()
+    if message is not None:
+        print(message, file=sys.stderr)
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
         except (OSError, ValueError):  # a closed pipe (| head) or stream
             pass
-    os._exit(code & 0xFF)
+    os._exit(status)
 
 
 def main() -> None:

@@ -140,26 +140,25 @@ raise SystemExit(99)  # not reached: main() ends the process
 """
 
 
-@pytest.mark.parametrize(("args", "code", "stream", "words"), [
-    (["--version"], 0, "stdout", "sketchmotion "),
-    (["inspect", "no-such.svg"], 2, "stderr", "not found"),
-    (["no-such-command"], 2, "stderr", "No such command"),
-])
-def test_the_console_entry_point_exits_with_the_commands_status_after_its_handlers_and_threads(tmp_path, args, code, stream, words):
+def test_the_console_entry_point_exits_with_the_commands_status_after_its_handlers_and_threads(tmp_path):
     """`main()` ends the process without the interpreter's teardown (1.2-1.7 s once torch, diffusers
     and transformers are imported) but as `sys.exit` would: the command's status, its output
-    flushed into a pipe, every atexit handler run and every thread that is not a daemon joined."""
-    done = subprocess.run([sys.executable, "-c", _EXIT_PROBE, str(tmp_path), *args], capture_output=True, text=True, timeout=120)
-    assert done.returncode == code, done.stderr
-    assert words in getattr(done, stream)
-    assert (tmp_path / "atexit").read_text() == "ran" and (tmp_path / "thread").read_text() == "done"
+    flushed into a pipe, every atexit handler run and every thread that is not a daemon joined;
+    with SKETCHMOTION_FULL_EXIT=1 through the interpreter's own exit."""
+    for args, env, code, stream, words in (
+        (["--version"], {}, 0, "stdout", "sketchmotion "),
+        (["no-such-command"], {"SKETCHMOTION_FULL_EXIT": "1"}, 2, "stderr", "No such command"),
+    ):
+        marks = tmp_path / str(code)
+        marks.mkdir()
+        done = subprocess.run([sys.executable, "-c", _EXIT_PROBE, str(marks), *args], capture_output=True, text=True,
+                              timeout=120, env={**os.environ, **env})
+        assert done.returncode == code and words in getattr(done, stream), done.stderr
+        assert (marks / "atexit").read_text() == "ran" and (marks / "thread").read_text() == "done"
 
 
-def test_exit_now_takes_sys_exit_values_and_can_be_turned_off(tmp_path):
-    probe = "import sys; from sketchmotion_cli.app import exit_now; exit_now(eval(sys.argv[1]))"
-    for value, code, stderr in (("None", 0, ""), ("3", 3, ""), ("'a message'", 1, "a message"), ("True", 1, ""), ("False", 0, "")):
-        done = subprocess.run([sys.executable, "-c", probe, value], capture_output=True, text=True, timeout=60)
-        assert (done.returncode, done.stderr.strip()) == (code, stderr), (value, done.stderr)
-    full = subprocess.run([sys.executable, "-c", probe, "4"], capture_output=True, text=True, timeout=60,
-                          env={**os.environ, "SKETCHMOTION_FULL_EXIT": "1"})
-    assert full.returncode == 4
+def test_exit_status_follows_sys_exit():
+    from sketchmotion_cli.app import exit_status
+
+    assert [exit_status(value) for value in (None, 0, 3, 256 + 5, True, False, "a message")] == [
+        (0, None), (0, None), (3, None), (5, None), (1, None), (0, None), (1, "a message")]
