@@ -49,13 +49,19 @@ def test_loss_series_keeps_numeric_terms_only():
     assert series["area"] == ([3.0], [3e-5])
 
 
-def test_losses_figure_has_one_panel_per_term_log_where_positive():
+def test_losses_figure_has_one_panel_per_term_log_where_positive_over_a_decade():
     history = _history()
     figure = plots.losses_figure(history, title="a horse")
     axes = {ax.get_title(): ax for ax in _visible_axes(figure)}
     assert sorted(axes) == ["arap", "area_global", "length", "sds"]
-    assert axes["length"].get_yscale() == "log" and axes["arap"].get_yscale() == "log"
+    assert axes["length"].get_yscale() == "log" and axes["area_global"].get_yscale() == "log"  # 0.1 -> 0.0017, 2e-5 -> 6e-4
+    assert axes["arap"].get_yscale() == "linear"  # positive, but within 0.05-0.06
     assert axes["sds"].get_yscale() == "linear"  # the SDS surrogate takes negative values
+    figure.canvas.draw()  # a log axis is labelled in plain numbers at its decades, with no minor ticks
+    labels = [label.get_text() for label in axes["length"].get_yticklabels() if label.get_text()]
+    assert labels and all("$" not in text for text in labels) and "0.01" in labels, labels
+    assert axes["length"].yaxis.get_minorticklocs().size == 0
+    assert [plots.log_scaled(v) for v in ([1.0, 10.0], [1.0, 9.9], [0.0, 100.0], [-1.0, 5.0], [])] == [True, False, False, False, False]
     raw, smooth = axes["length"].get_lines()  # 60 steps: raw curve and running mean
     np.testing.assert_allclose(raw.get_xdata(), np.arange(1, 61))
     np.testing.assert_allclose(raw.get_ydata(), [0.1 / s for s in range(1, 61)])

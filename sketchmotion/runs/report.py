@@ -103,8 +103,30 @@ def _running_mean(values: Sequence[float], window: int) -> list[float]:
     return out
 
 
+LOG_FROM_RATIO = 10.0
+"""A loss panel is drawn on a log axis when its values are all positive and span this factor (a decade) or more."""
+
+
+def log_scaled(values: Sequence[float]) -> bool:
+    """Whether a loss term's panel is drawn on a log axis: every value positive, spanning at least
+    :data:`LOG_FROM_RATIO` (a narrower positive range reads better on a linear axis)."""
+    return bool(values) and min(values) > 0 and max(values) >= LOG_FROM_RATIO * min(values)
+
+
+def _log_axis(ax: Any) -> None:
+    """A log y axis labelled in plain numbers (``0.01``, ``1e-05``) at its decades, without minor
+    ticks: matplotlib's default labels are typeset math and its minor ticks are dozens of artists
+    per panel, together about half of the picture's drawing time; a decade or more always has a
+    labelled tick."""
+    from matplotlib import ticker
+
+    ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda value, _: f"{value:g}"))
+    ax.yaxis.set_minor_locator(ticker.NullLocator())
+
+
 def losses_figure(history: Sequence[dict[str, Any]], title: str | None = None) -> Any:
-    """A matplotlib ``Figure``: one panel per loss term over steps, log y where the term is always positive.
+    """A matplotlib ``Figure``: one panel per loss term over steps, log y where the term is positive and spans a decade (:func:`log_scaled`).
 
     Raises:
         InputError: the history holds no numeric loss term.
@@ -122,9 +144,9 @@ def losses_figure(history: Sequence[dict[str, Any]], title: str | None = None) -
         ax.plot(steps, values, color="#0a66c2", linewidth=1.0, alpha=0.35 if smooth else 1.0, label=name)
         if smooth:
             ax.plot(steps, _running_mean(values, max(2, len(values) // 25)), color="#0a66c2", linewidth=1.6)
-        if all(value > 0 for value in values):
-            ax.set_yscale("log")
-        ax.set_title(name, fontsize=10)
+        if log_scaled(values):
+            _log_axis(ax)
+        ax.set_title(name, fontsize=10, y=1.0)  # a fixed place: matplotlib measures every tick label to place a title itself
         ax.set_xlabel("step", fontsize=8)
         ax.tick_params(labelsize=8)
         ax.grid(True, alpha=0.3)
@@ -178,7 +200,7 @@ def motion_figure(animation: Animation, title: str | None = None) -> Any:
         ax.plot(frames, values, color="#c2410a", marker="o", markersize=3, linewidth=1.2)
         mean = sum(values) / len(values)
         ax.axhline(mean, color="#c2410a", linewidth=0.8, linestyle="--", alpha=0.6)
-        ax.set_title(f"{_MOTION_LABELS.get(name, name)} · mean {mean:.3g}", fontsize=10)
+        ax.set_title(f"{_MOTION_LABELS.get(name, name)} · mean {mean:.3g}", fontsize=10, y=1.0)
         ax.set_xlabel("frame", fontsize=8)
         ax.set_xlim(-0.5, animation.num_frames - 0.5)
         ax.tick_params(labelsize=8)
