@@ -94,7 +94,7 @@ def build_guidance(config: RunConfig, sketch, device: torch.device, log: Callabl
             local_files_only=True if config.offline else None,
             family=config.prior_family,
         )
-    line = estimate_line(config, sketch, device)
+    line = estimate_line(config, sketch, device, denoiser_parameters(guidance))
     if line:
         log(line)
     return guidance
@@ -226,7 +226,7 @@ def _object_views(config: RunConfig, sketch, device: torch.device, log, componen
             subset = torch.nonzero(sketch.segment_object == object_idx).flatten()
             views.append(GuidedView(guidances[prompts[obj.id]], obj.id, subset, OBJECT_WEIGHT))
     log("objects: " + "; ".join(f"{view.name or 'scene'} ← {view.guidance.prompt!r}" for view in views))
-    line = estimate_line(config, sketch, device)
+    line = estimate_line(config, sketch, device, denoiser_parameters(views[0].guidance) if views else None)
     if line:
         log(f"{line} (one view; this run guides {len(views)})")
     return views
@@ -309,18 +309,35 @@ def write_generated(folder: RunFolder, frames: torch.Tensor, fps: float) -> None
         iio.imwrite(tmp, strip)
 
 
-def estimate_line(config: RunConfig, sketch, device: torch.device) -> str | None:
+SMALL_PRIOR_PARAMETERS = 50_000_000
+"""A denoiser with fewer weights than this gets no estimate line: it runs in seconds on any device
+(the toy's 1.3 M-weight UNet: "~0.0014 s on H100"), and counting it on the meta device costs its
+first run 2.7 s on our CPU. The smallest real video prior, AnimateDiff's motion modules, has ~450 M."""
+
+
+def denoiser_parameters(guidance) -> int | None:
+    """Weights of the denoiser a loaded guidance calls (None when it has none to count)."""
+    unet = getattr(guidance, "unet", None)
+    if unet is None or not hasattr(unet, "parameters"):
+        return None
+    return sum(parameter.numel() for parameter in unet.parameters())
+
+
+def estimate_line(config: RunConfig, sketch, device: torch.device, prior_parameters: int | None = None) -> str | None:
     """The one-line cost estimate logged before the first step (:meth:`RunEstimate.one_line`), with
     the CPU warning appended when the run is on a CPU and a step would take over a minute.
 
     Called once the model is loaded, so the device's free memory already excludes its weights.
     None when the estimate cannot be computed (configs unknown offline, a model the meta device
-    cannot build): the run goes on without it.
+    cannot build), and when the loaded denoiser has ``prior_parameters`` below
+    :data:`SMALL_PRIOR_PARAMETERS`: the run goes on without it.
     """
     from .cost import available_memory
     from .errors import SketchMotionError
     from .estimate import estimate_run
 
+    if prior_parameters is not None and prior_parameters < SMALL_PRIOR_PARAMETERS:
+        return None
     try:
         estimate = estimate_run(config, sketch=sketch, device=device, free_memory=available_memory(device))
     except (SketchMotionError, NotImplementedError):  # NotImplementedError: an op without a meta-device kernel

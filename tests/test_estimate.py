@@ -372,3 +372,19 @@ def test_cli_bad_input_is_one_line(args, message):
     assert message in result.output
     assert "Traceback" not in result.output
     assert len([line for line in result.output.splitlines() if line.strip()]) == 1
+
+
+def test_a_small_denoiser_gets_no_estimate_line(tiny_model, tmp_path):
+    """Below SMALL_PRIOR_PARAMETERS the line says nothing (the toy: ~0.001 s of an H100) and is not counted."""
+    from sketchmotion import pipeline
+    from sketchmotion.svg.reader import load_sketch
+
+    sketch = load_sketch(HORSE)
+    config = _config(model=str(tiny_model), **{"optim.num_frames": 4, "optim.render_size": 64})
+    small = pipeline.SMALL_PRIOR_PARAMETERS
+    assert pipeline.estimate_line(config, sketch, torch.device("cpu"), prior_parameters=small - 1) is None
+    assert pipeline.estimate_line(config, sketch, torch.device("cpu"), prior_parameters=small).startswith("estimate: ")
+    result = runner.invoke(app, ["animate", str(HORSE), "moving right", "--model", str(tiny_model), "--steps", "1", "--frames", "4",
+                                 "--size", "64", "--device", "cpu", "--run-dir", str(tmp_path / "run"), "-o", str(tmp_path / "x.svg")])
+    assert result.exit_code == 0, result.output
+    assert "estimate:" not in result.output and (tmp_path / "x.svg").is_file()
