@@ -20,13 +20,16 @@ from sketchmotion_cli.app import app
 
 ROOT = Path(__file__).resolve().parents[1]
 HORSE = ROOT / "examples" / "horse.svg"
+SCENE = ROOT / "examples" / "kite_and_ball.svg"
 runner = CliRunner()
 
 
-def test_video_method_moves_the_horse_the_prompted_way_and_resumes_without_sampling(tmp_path, monkeypatch):
+def test_video_method_moves_a_held_out_scene_the_prompted_way_and_resumes_without_sampling(tmp_path, monkeypatch):
+    """On the held-out kite and ball (59 points; its fit costs a third of the horse's 203): seeds
+    0, 1, 2 moved it 32, 52 and 38 px left when this test was written."""
     run_dir = tmp_path / "run"
     gif = tmp_path / "out.gif"
-    done = runner.invoke(app, ["animate", str(HORSE), "moving left", "--model", "toy", "--method", "video", "--seed", "0",
+    done = runner.invoke(app, ["animate", str(SCENE), "moving left", "--model", "toy", "--method", "video", "--seed", "0",
                                "--steps", "60", "--device", "cpu", "--run-dir", str(run_dir), "-o", str(gif)])
     assert done.exit_code == 0, done.output
     assert "guided denoiser calls" in done.output
