@@ -24,6 +24,9 @@ from sketchmotion_cli.app import app
 
 ROOT = Path(__file__).resolve().parents[1]
 HORSE = ROOT / "examples" / "horse.svg"
+SCENE = ROOT / "examples" / "kite_and_ball.svg"
+"""59 points in two objects: the resume tests' runs checkpoint every step, and the horse's 203
+points make each checkpoint of its LiveSketch network 3.4x larger."""
 runner = CliRunner()
 
 
@@ -101,7 +104,7 @@ def test_shared_components_give_the_same_run(tiny_model, tmp_path):
 
 
 def _small_config(tiny_model: Path, preset: str = "paper", steps: int = 4) -> RunConfig:
-    config = apply_preset(RunConfig(sketch=str(HORSE), prompt="a galloping horse", model=str(tiny_model), device="cpu"), preset)
+    config = apply_preset(RunConfig(sketch=str(SCENE), prompt="a kite and a ball", model=str(tiny_model), device="cpu"), preset)
     config.optim.steps, config.optim.num_frames, config.optim.render_size = steps, 4, 32
     config.optim.checkpoint_every = 1
     return config
@@ -130,7 +133,7 @@ def test_paper_schedule_end_to_end_ctrl_c_exits_130_and_resumes_bit_for_bit(tiny
     exits 130 and, resumed, equals a straight run (the refiner's state is in the checkpoint)."""
     import sketchmotion.pipeline as pipeline
 
-    args = [HORSE, "a galloping horse", "--model", tiny_model, "--schedule", "paper", "--steps", 4, "--frames", 4,
+    args = [SCENE, "a kite and a ball", "--model", tiny_model, "--schedule", "paper", "--steps", 4, "--frames", 4,
             "--size", 32, "--device", "cpu", "--checkpoint-every", 1, "--seed", 3]
     straight = _cli("animate", *args, "--run-dir", tmp_path / "straight")
     assert straight.exit_code == 0, straight.output
