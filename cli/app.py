@@ -103,6 +103,14 @@ def main() -> None:
         app()
     except SystemExit as exc:
         exit_now(exc.code)
+    except OSError as exc:  # stdout refused the output (a full disk, a closed pipe): one line, not a traceback
+        import sys
+
+        try:
+            print(f"error: cannot write the output: {exc.strerror or exc}", file=sys.stderr)
+        except OSError:
+            pass
+        exit_now(1)
     exit_now(0)
 
 

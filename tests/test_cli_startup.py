@@ -155,6 +155,11 @@ def test_the_console_entry_point_exits_with_the_commands_status_after_its_handle
                               timeout=120, env={**os.environ, **env})
         assert done.returncode == code and words in getattr(done, stream), done.stderr
         assert (marks / "atexit").read_text() == "ran" and (marks / "thread").read_text() == "done"
+    if Path("/dev/full").exists():  # stdout that refuses every write: one red line and status 1, not a traceback
+        with open("/dev/full", "w") as full:
+            done = subprocess.run([sys.executable, "-c", _EXIT_PROBE, str(tmp_path), "--version"], stdout=full,
+                                  stderr=subprocess.PIPE, text=True, timeout=120)
+        assert done.returncode == 1 and "cannot write the output" in done.stderr and "Traceback" not in done.stderr, done.stderr
 
 
 def test_exit_status_follows_sys_exit():
