@@ -58,9 +58,9 @@ def test_toy_prior_classifies_held_out_clips(toy, clips):
     assert accuracy >= 0.85, accuracy
 
 
-def _animate(tmp_path: Path, prompt: str, name: str) -> tuple[Animation, str]:
+def _animate(tmp_path: Path, prompt: str, name: str, *options: str) -> tuple[Animation, str]:
     result = CliRunner().invoke(app, ["animate", str(SCENE), prompt, "--model", "toy", "--run-dir", str(tmp_path / name),
-                                      "-o", str(tmp_path / f"{name}.gif")])
+                                      "-o", str(tmp_path / f"{name}.gif"), *options])
     assert result.exit_code == 0, result.output
     assert (tmp_path / f"{name}.gif").is_file()
     return Animation.load(tmp_path / name / "animation.npz"), result.output, tmp_path / name
@@ -72,8 +72,12 @@ def _motion(animation: Animation) -> dict[str, float]:
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
+    """"moving left" at the toy's own settings (80 steps); the other two at 40 steps, which moved the
+    scene 42 px right and turned it 112-121 degrees (one and two threads) when this was written,
+    against the tests' 10 px and 5 degrees."""
     folder = tmp_path_factory.mktemp("toy-runs")
-    return {prompt: _animate(folder, prompt, prompt.replace(" ", "-")) for prompt in ("moving left", "moving right", "spinning clockwise")}
+    steps = {"moving left": (), "moving right": ("--steps", "40"), "spinning clockwise": ("--steps", "40")}
+    return {prompt: _animate(folder, prompt, prompt.replace(" ", "-"), *options) for prompt, options in steps.items()}
 
 
 def test_animate_with_the_toy_uses_its_own_defaults(runs):
