@@ -209,13 +209,15 @@ def test_ray_four_runs_over_two_workers_survive_a_killed_worker(ray_cluster, tin
 def test_ray_cli_corrupt_sketch_is_one_failed_row(ray_cluster, tiny_model, tmp_path):
     manifest = _manifest(tmp_path, "arc", "wave", corrupt="broken")
     out = tmp_path / "out"
-    result = _cli("batch", manifest, "--out", out, "--executor", "ray", "--workers", 2, "--model", tiny_model,
+    # one worker (an actor's start imports torch and diffusers: seconds of CPU); two workers and their
+    # spread are the killed-worker test's
+    result = _cli("batch", manifest, "--out", out, "--executor", "ray", "--workers", 1, "--model", tiny_model,
                   "--steps", 2, "--frames", 8, "--size", 64, "--device", "cpu")
     assert result.exit_code == 1, result.output
     rows = {row["name"]: row for row in _rows(out)}
     assert [rows[name]["status"] for name in ("arc", "wave", "broken")] == ["done", "done", "failed"]
     assert rows["broken"]["error"] and "\n" not in rows["broken"]["error"]
-    assert len({row["worker"] for row in rows.values()}) == 2 and os.getpid() not in {int(r["worker"].rsplit(":", 1)[1]) for r in rows.values()}
+    assert len({row["worker"] for row in rows.values()}) == 1 and os.getpid() not in {int(r["worker"].rsplit(":", 1)[1]) for r in rows.values()}
     assert "2 animated, 0 resumed, 0 finished earlier, 1 failed" in result.stdout
 
 
