@@ -81,8 +81,9 @@ def _profile(args: list[str], top: int = 14, env: dict[str, str] | None = None) 
     from cProfile. Stages nest (the run contains the UNet's calls), so the column does not add up."""
     with tempfile.TemporaryDirectory() as folder:
         stats_path = Path(folder) / "run.prof"
+        # the interpreter's own exit: the CLI's exit_now would end the process before cProfile writes its stats
         subprocess.run([PYTHON, "-m", "cProfile", "-o", str(stats_path), *args], check=True, capture_output=True, cwd=ROOT,
-                       env={**os.environ, **(env or {})})
+                       env={**os.environ, **(env or {}), "SKETCHMOTION_FULL_EXIT": "1"})
         stats = pstats.Stats(str(stats_path)).stats  # {(file, line, function): (cc, nc, tottime, cumtime, callers)}
     total = max(entry[3] for entry in stats.values())
     own, library = [], {}
@@ -142,7 +143,7 @@ def main() -> None:
                     subprocess.run(["rm", "-rf", str(caches[key])], check=True)
                 for leftover in (tmp / "h0", tmp / "demo"):
                     subprocess.run(["rm", "-rf", str(leftover)], check=True)
-                profiles.append((label, _profile(command[2:] if command[0] == PYTHON else command, env=env)))
+                profiles.append((label, _profile(command[1:] if command[0] == PYTHON else command, env=env)))  # -m sketchmotion_cli ...
         if "network" not in skip:
             import json
 
