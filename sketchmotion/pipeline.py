@@ -312,7 +312,7 @@ def write_generated(folder: RunFolder, frames: torch.Tensor, fps: float) -> None
 SMALL_PRIOR_PARAMETERS = 50_000_000
 """A denoiser with fewer weights than this gets no estimate line: it runs in seconds on any device
 (the toy's 1.3 M-weight UNet: "~0.0014 s on H100"), and counting it on the meta device costs its
-first run 2.7 s on our CPU. The smallest real video prior, AnimateDiff's motion modules, has ~450 M."""
+first run 2.7 s on our CPU. ModelScope's UNet has 1.41 B."""
 
 
 def denoiser_parameters(guidance) -> int | None:
