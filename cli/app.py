@@ -67,7 +67,7 @@ def exit_now(code: object = 0) -> None:
     """End the process with ``code`` as ``sys.exit`` would, without the interpreter's teardown.
 
     Tearing down an interpreter that imported torch, diffusers and transformers (~3,800 modules)
-    takes 1.2-1.7 s on our 2-core machine and does nothing a finished command needs. So: join the
+    takes 1.2-2.0 s on our 2-core machine and does nothing a finished command needs. So: join the
     threads that are not daemons (what the interpreter does first), run the ``atexit`` handlers
     (Ray's shutdown, logging's flush, temporary folders), flush stdout and stderr, then
     ``os._exit``. Every file sketchmotion writes is complete (written to a temporary file,

@@ -141,7 +141,7 @@ raise SystemExit(99)  # not reached: main() ends the process
 
 
 def test_the_console_entry_point_exits_with_the_commands_status_after_its_handlers_and_threads(tmp_path):
-    """`main()` ends the process without the interpreter's teardown (1.2-1.7 s once torch, diffusers
+    """`main()` ends the process without the interpreter's teardown (1.2-2.0 s once torch, diffusers
     and transformers are imported) but as `sys.exit` would: the command's status, its output
     flushed into a pipe, every atexit handler run and every thread that is not a daemon joined;
     with SKETCHMOTION_FULL_EXIT=1 through the interpreter's own exit."""
