@@ -255,6 +255,37 @@ def test_tensorwise_adam_keeps_relative_gradient_sizes():
         assert float(x[1].detach() / x[0].detach()) == pytest.approx(ratio, rel=1e-3)
 
 
+def test_tensorwise_adam_follows_its_formula_per_tensor():
+    """The vectorised step is the docstring's rule, tensor by tensor: tensors of several sizes and a
+    0-d one, a tensor without a gradient at one step (its step count falls behind), two groups."""
+    torch.manual_seed(1)
+    shapes = [(4, 3), (7,), (), (2, 2, 5)]
+    params = [torch.randn(shape, requires_grad=True) for shape in shapes]
+    opt = TensorwiseAdam([{"params": params[:3]}, {"params": params[3:], "lr": 0.3}], lr=0.05, betas=(0.8, 0.95), eps=1e-4)
+    reference = [p.detach().clone() for p in params]
+    moments = [(torch.zeros_like(p), 0.0, 0) for p in reference]
+    for step in range(5):
+        grads = [torch.randn(shape) * (1 + index) for index, shape in enumerate(shapes)]
+        if step == 2:
+            grads[1] = None
+        for param, grad in zip(params, grads):
+            param.grad = grad
+        opt.step()
+        for index, grad in enumerate(grads):
+            if grad is None:
+                continue
+            m, v, t = moments[index]
+            lr = 0.3 if index == 3 else 0.05
+            t += 1
+            m = 0.8 * m + 0.2 * grad
+            v = 0.95 * v + 0.05 * float(grad.pow(2).mean())
+            reference[index] = reference[index] - lr / (1 - 0.8**t) * m / ((v / (1 - 0.95**t)) ** 0.5 + 1e-4)
+            moments[index] = (m, v, t)
+    for param, expected in zip(params, reference):
+        assert torch.allclose(param.detach(), expected, rtol=1e-5, atol=1e-6)
+    assert [opt.state[p]["step"] for p in params] == [5, 4, 5, 5]
+
+
 def test_path_optimizers_tensorwise_resume_is_exact(two_stroke_sketch):
     model = build_motion_model("livesketch", two_stroke_sketch, FRAMES)
     opt = PathOptimizers(model, lr_local=1e-2, lr_global=1e-2, tensorwise=True)
