@@ -72,6 +72,21 @@ def test_losses_figure_has_one_panel_per_term_log_where_positive_over_a_decade()
     assert all(len(ax.get_lines()) == 1 for ax in _visible_axes(short))
 
 
+def test_run_pictures_label_at_most_a_few_ticks_per_axis():
+    """Whole steps and frames, at most TICK_BINS + 1 labelled ticks on each x axis and linear y axis
+    (matplotlib's own choice was up to ten, each drawn as marks, labels and a grid line)."""
+    animation = sample_animation()
+    for figure in (plots.losses_figure(_history(200)), plots.motion_figure(animation)):
+        figure.canvas.draw()
+        for ax in _visible_axes(figure):
+            low, high = ax.get_xlim()
+            xs = [x for x in ax.get_xticks() if low <= x <= high]
+            assert 2 <= len(xs) <= plots.TICK_BINS + 1 and all(float(x).is_integer() for x in xs), (ax.get_title(), xs)
+            if ax.get_yscale() == "linear":
+                low, high = ax.get_ylim()
+                assert 2 <= len([y for y in ax.get_yticks() if low <= y <= high]) <= plots.TICK_BINS + 1, ax.get_title()
+
+
 def test_plot_losses_writes_a_png_atomically(tmp_path):
     path = plots.plot_losses(_history(), tmp_path / "losses.png")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["losses.png"]
