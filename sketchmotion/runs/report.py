@@ -132,12 +132,12 @@ marks, two labels and a grid line. Both run pictures of a horse run, in a warm p
 with matplotlib's ticks, 0.41-0.42 s with these."""
 
 
-def _sparse_ticks(ax: Any, integer_x: bool) -> None:
-    """At most :data:`TICK_BINS` intervals on the x axis (whole steps or frames when ``integer_x``)
-    and on a linear y axis (a log axis keeps its decades)."""
+def _sparse_ticks(ax: Any) -> None:
+    """At most :data:`TICK_BINS` intervals on the x axis (whole steps or frames) and on a linear y
+    axis (a log axis keeps its decades)."""
     from matplotlib import ticker
 
-    ax.xaxis.set_major_locator(ticker.MaxNLocator(nbins=TICK_BINS, integer=integer_x))
+    ax.xaxis.set_major_locator(ticker.MaxNLocator(nbins=TICK_BINS, integer=True))
     if ax.get_yscale() == "linear":
         ax.yaxis.set_major_locator(ticker.MaxNLocator(nbins=TICK_BINS))
 
@@ -163,7 +163,7 @@ def losses_figure(history: Sequence[dict[str, Any]], title: str | None = None) -
             ax.plot(steps, _running_mean(values, max(2, len(values) // 25)), color="#0a66c2", linewidth=1.6)
         if log_scaled(values):
             _log_axis(ax)
-        _sparse_ticks(ax, integer_x=True)
+        _sparse_ticks(ax)
         ax.set_title(name, fontsize=10, y=1.0)  # a fixed place: matplotlib measures every tick label to place a title itself
         ax.set_xlabel("step", fontsize=8)
         ax.tick_params(labelsize=8)
@@ -221,7 +221,7 @@ def motion_figure(animation: Animation, title: str | None = None) -> Any:
         ax.set_title(f"{_MOTION_LABELS.get(name, name)} · mean {mean:.3g}", fontsize=10, y=1.0)
         ax.set_xlabel("frame", fontsize=8)
         ax.set_xlim(-0.5, animation.num_frames - 0.5)
-        _sparse_ticks(ax, integer_x=True)
+        _sparse_ticks(ax)
         ax.tick_params(labelsize=8)
         ax.grid(True, alpha=0.3)
     for slot in range(len(series), rows * cols):
