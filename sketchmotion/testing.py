@@ -398,8 +398,8 @@ def _train_config(args: argparse.Namespace, **defaults: Any):
         given["sources"] = list(args.sources)
     if args.resume:
         return replace(saved_config(args.directory), minutes=args.minutes, **given)
-    sources = [str(folder) for folder in _default_toy_sources()]
-    return TrainConfig(seed=args.seed, minutes=args.minutes, sources=sources, **{**defaults, **given})
+    sources = [str(folder) for folder in _default_toy_sources()]  # unless --sources names others (in given)
+    return TrainConfig(seed=args.seed, minutes=args.minutes, **{"sources": sources, **defaults, **given})
 
 
 def _train_toy_prior(args: argparse.Namespace) -> Path:

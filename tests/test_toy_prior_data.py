@@ -384,3 +384,19 @@ def test_merge_toy_priors_averages_the_unet_and_text_encoder_and_keeps_the_rest(
         err = capsys.readouterr().err
         assert message in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "bad").exists()
+
+
+def test_training_commands_take_the_drawings_of_sources(tmp_path, monkeypatch):
+    """``--sources`` reaches the run's config (it once collided with the default sources: a TypeError),
+    and without it the default folders are used; the training itself is stubbed."""
+    import sketchmotion.toy_prior.train as train
+    from sketchmotion.testing import main
+
+    seen = []
+    monkeypatch.setattr(train, "train_toy_prior", lambda directory, config, **kwargs: seen.append(config) or Path(directory))
+    examples = str(Path(__file__).resolve().parents[1] / "examples")
+    for command in ("train-toy-prior", "finetune-toy-prior"):
+        assert main([command, str(tmp_path / command), "--steps", "2", "--sources", examples]) == 0
+        assert main([command, str(tmp_path / f"{command}-default"), "--steps", "2"]) == 0
+    assert [config.sources for config in seen[::2]] == [[examples]] * 2
+    assert all(examples in config.sources for config in seen[1::2]) and [config.steps for config in seen] == [2] * 4
