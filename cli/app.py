@@ -88,7 +88,10 @@ def exit_now(code: object = 0) -> None:
             thread.join()
     run_exit_handlers()
     if message is not None:
-        print(message, file=sys.stderr)
+        try:
+            print(message, file=sys.stderr)
+        except OSError:  # stderr refuses it too
+            pass
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
@@ -103,14 +106,8 @@ def main() -> None:
         app()
     except SystemExit as exc:
         exit_now(exc.code)
-    except OSError as exc:  # stdout refused the output (a full disk, a closed pipe): one line, not a traceback
-        import sys
-
-        try:
-            print(f"error: cannot write the output: {exc.strerror or exc}", file=sys.stderr)
-        except OSError:
-            pass
-        exit_now(1)
+    except OSError as exc:  # stdout refused the output (a full disk, a closed pipe): one line and status 1, not a traceback
+        exit_now(f"error: cannot write the output: {exc.strerror or exc}")
     exit_now(0)
 
 

@@ -388,7 +388,9 @@ def test_merge_toy_priors_averages_the_unet_and_text_encoder_and_keeps_the_rest(
 
 def test_training_commands_take_the_drawings_of_sources(tmp_path, monkeypatch):
     """``--sources`` reaches the run's config (it once collided with the default sources: a TypeError),
-    and without it the default folders are used; the training itself is stubbed."""
+    and without it the default folders are used. ``train_toy_prior`` is replaced by a recorder of
+    the config it is handed: what is checked is the command line's config, not a training run
+    (the slow test above trains)."""
     import sketchmotion.toy_prior.train as train
     from sketchmotion.testing import main
 
